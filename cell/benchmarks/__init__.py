@@ -1,0 +1,1 @@
+"""Benchmarks for `cell bench`. Each module defines `rows(repeats: int) -> list[Row]`."""

@@ -1,0 +1,40 @@
+"""The `cell` command line. Each sub-command lives in `cell/commands/<name>.py` with a `register()`."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from cell.errors import CellError
+
+#: Sub-command modules, in the order `cell --help` lists them.
+COMMANDS = (
+    "cell.commands.arm",
+    "cell.commands.bench",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Build the top-level parser with every registered sub-command."""
+    parser = argparse.ArgumentParser(prog="cell", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in COMMANDS:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the CLI. Returns the exit code: 0 ok, 1 ran but the result is not valid, 2 bad input."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except CellError as exc:
+        print(f"cell: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

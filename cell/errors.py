@@ -1,0 +1,39 @@
+"""Exceptions. Every error the package raises on purpose derives from `CellError`.
+
+Solver outcomes (an unreachable pose, a non-converged FK) are data, not exceptions: see the `valid`,
+`reason` and `status` fields of the result dataclasses. These classes are for bad input and faults.
+"""
+
+from __future__ import annotations
+
+
+class CellError(Exception):
+    """Root of all errors raised by `cell`. The CLI prints it as one line and exits with code 2."""
+
+
+class ConfigError(CellError):
+    """A scenario file or CLI value is wrong: names the file, the key, the value and what is allowed."""
+
+    def __init__(self, file: str | None, key: str, value: object, allowed: str) -> None:
+        self.file, self.key, self.value, self.allowed = file, key, value, allowed
+        where = f"{file}: " if file else ""
+        super().__init__(f"{where}{key} = {value!r} is not allowed; expected {allowed}")
+
+
+class ShapeError(CellError):
+    """An array argument has the wrong shape."""
+
+    def __init__(self, name: str, shape: tuple[int, ...], expected: str) -> None:
+        super().__init__(f"{name} has shape {shape}; expected {expected}")
+
+
+class ModelError(CellError):
+    """A model, mesh or asset file is missing or cannot be compiled."""
+
+
+class PhysicsError(CellError):
+    """A simulation fault: a MuJoCo warning, a NaN, or a closed chain drifting open."""
+
+
+class RenderError(CellError):
+    """Off-screen rendering is unavailable or failed."""
