@@ -1,0 +1,173 @@
+"""Denso VP6242 kinematics: FK against MuJoCo, FK∘IK round trips, branch selection, singular cases."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from cell import MODELS, arm
+from cell.arm import IKReason
+from tests.conftest import warning_counts
+
+ARM_XML = MODELS / "denso_vp6242" / "vp6242.xml"
+SCENE_XML = MODELS / "denso_vp6242" / "scene.xml"
+
+
+def rotation_error(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Geodesic angle between rotation matrices, (...,) [rad]."""
+    rel = np.swapaxes(a, -1, -2) @ b
+    return Rotation.from_matrix(rel.reshape(-1, 3, 3)).magnitude().reshape(a.shape[:-2])
+
+
+def random_q(rng: np.random.Generator, n: int) -> np.ndarray:
+    return rng.uniform(arm.LOWER, arm.UPPER, size=(n, 6))
+
+
+def test_fk_matches_mujoco_site(rng):
+    model = mujoco.MjModel.from_xml_path(str(ARM_XML))
+    data = mujoco.MjData(model)
+    q = random_q(rng, 300)
+    poses = arm.fk(q)
+    site = model.site("attachment_site").id
+    for qi, pose in zip(q, poses, strict=True):
+        data.qpos[:] = qi
+        mujoco.mj_kinematics(model, data)
+        assert np.allclose(data.site_xpos[site], pose[:3, 3], atol=1e-9, rtol=0)
+        assert np.allclose(data.site_xmat[site].reshape(3, 3), pose[:3, :3], atol=1e-9, rtol=0)
+
+
+def test_fk_at_zero_matches_spec():
+    # SPEC §2: at q = 0 the arm stands straight up with the flange at (-0.075, 0, 0.770).
+    pose = arm.fk(np.zeros(6))
+    assert np.allclose(pose[:3, 3], [-0.075, 0.0, 0.770], atol=1e-12)
+    assert np.allclose(pose[:3, :3], np.eye(3), atol=1e-12)
+
+
+def test_fk_ik_round_trip_every_valid_branch(rng):
+    q = random_q(rng, 10_000)
+    poses = arm.fk(q)
+    sol = arm.ik(poses)
+    assert np.isfinite(sol.q).all()
+    back = arm.fk(sol.q.reshape(-1, 6)).reshape(-1, 8, 4, 4)
+    pos_err = np.linalg.norm(back[..., :3, 3] - poses[:, None, :3, 3], axis=-1)
+    rot_err = rotation_error(back[..., :3, :3], np.broadcast_to(poses[:, None, :3, :3], back[..., :3, :3].shape))
+    assert sol.valid.any(axis=1).all()  # every pose came from joints inside the limits
+    assert pos_err[sol.valid].max() < 1e-9
+    assert rot_err[sol.valid].max() < 1e-9
+    # Branches invalid only for joint limits still solve the pose exactly.
+    limited = sol.reason >= IKReason.JOINT_LIMIT_1
+    assert pos_err[limited].max() < 1e-9
+
+
+def test_ik_finds_the_generating_joints(rng):
+    q = random_q(rng, 10_000)
+    sol = arm.ik(arm.fk(q))
+    dq = np.abs(arm.nearest_equivalent(sol.q, q[:, None, :]) - q[:, None, :]).max(axis=-1)
+    best = np.where(sol.valid, dq, np.inf).min(axis=1)
+    assert best.max() < 1e-8
+
+
+def test_selection_returns_the_reference_when_it_solves_the_pose(rng):
+    q = random_q(rng, 2_000)
+    chosen = arm.solve(arm.fk(q), q)
+    assert chosen.valid.all()
+    assert np.abs(chosen.q - q).max() < 1e-8
+
+
+def test_selection_uses_2pi_equivalent_of_joint6():
+    q = arm.HOME.copy()
+    q[5] = np.deg2rad(300.0)  # beyond +180°: the IK returns -60°, selection must give back 300°
+    chosen = arm.solve(arm.fk(q)[None], q)
+    assert chosen.valid[0]
+    assert chosen.q[0, 5] == pytest.approx(q[5], abs=1e-9)
+
+
+def test_branch_names_match_their_configuration(rng):
+    q = random_q(rng, 500)
+    sol = arm.ik(arm.fk(q))
+    # Wrist flip changes the sign of q5; elbow "up" has q3 + elbow angle > 0.
+    assert np.all(np.sign(sol.q[:, 0::2, 4]) == -np.sign(sol.q[:, 1::2, 4]))
+    assert np.all(sol.q[:, [0, 1, 4, 5], 2] >= sol.q[:, [2, 3, 6, 7], 2])
+
+
+def test_out_of_reach_is_invalid_not_nan():
+    pose = np.eye(4)
+    pose[:3, 3] = [1.0, 0.0, 0.3]  # 0.7 m from the shoulder, reach is 0.433 m + 0.07 m
+    sol = arm.ik(pose)
+    assert not sol.valid.any()
+    assert np.all(sol.reason == IKReason.OUT_OF_REACH)
+    assert np.isfinite(sol.q).all()
+    chosen = arm.select(sol, arm.HOME)
+    assert not chosen.valid[0] and chosen.reason[0] == IKReason.OUT_OF_REACH
+
+
+def test_wrist_singularity_is_reported():
+    q = np.array([0.3, 0.2, 1.2, 0.4, 0.0, 0.1])  # q5 = 0: J4 and J6 aligned
+    sol = arm.ik(arm.fk(q))
+    assert np.isfinite(sol.q).all()
+    assert not sol.valid.any()
+    # The generating arm solution (front shoulder, elbow up) has q5 = 0 on both wrist branches.
+    assert np.all(sol.reason[0, :2] == IKReason.SINGULAR_WRIST)
+
+
+def test_shoulder_singularity_is_reported():
+    # Choose q2, q3 so that the wrist centre lies on the J1 axis: rho = 0.
+    q3 = np.deg2rad(100.0)
+    beta = q3 + np.arctan2(arm.A3, arm.D4)
+    l3 = np.hypot(arm.A3, arm.D4)
+    q2 = -np.arctan2(l3 * np.sin(beta), arm.A2 + l3 * np.cos(beta))
+    q = np.array([0.5, q2, q3, 0.3, 0.8, 0.2])
+    pose = arm.fk(q)
+    assert np.hypot(*(pose[:2, 3] - arm.D6 * pose[:2, 2])) < 1e-12
+    sol = arm.ik(pose)
+    assert np.isfinite(sol.q).all()
+    assert not sol.valid.any()
+    assert (sol.reason == IKReason.SINGULAR_SHOULDER).any()
+
+
+def test_joint_limit_reason_names_the_joint():
+    q = arm.HOME.copy()
+    sol = arm.ik(arm.fk(q))
+    # The "back" shoulder branches need q1 = ±180°, outside ±160°.
+    assert np.all(sol.reason[:, 4:] == IKReason.JOINT_LIMIT_1)
+
+
+def test_tool_offset_round_trip(rng):
+    tool = np.eye(4)
+    tool[:3, :3] = Rotation.from_euler("y", 30, degrees=True).as_matrix()
+    tool[:3, 3] = [0.0, 0.02, 0.15]
+    q = random_q(rng, 500)
+    target = arm.fk(q, tool=tool)
+    sol = arm.ik(target, tool=tool)
+    back = arm.fk(sol.q.reshape(-1, 6), tool=tool).reshape(-1, 8, 4, 4)
+    err = np.linalg.norm(back[..., :3, 3] - target[:, None, :3, 3], axis=-1)
+    assert err[sol.valid].max() < 1e-9 and sol.valid.any(axis=1).all()
+
+
+def test_bad_shapes_raise():
+    from cell.errors import ShapeError
+
+    with pytest.raises(ShapeError):
+        arm.fk(np.zeros(5))
+    with pytest.raises(ShapeError):
+        arm.ik(np.zeros((3, 3)))
+
+
+def test_scene_holds_home_under_gravity_without_warnings():
+    model = mujoco.MjModel.from_xml_path(str(SCENE_XML))
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    assert np.all(data.qpos >= arm.LOWER) and np.all(data.qpos <= arm.UPPER)
+    assert np.allclose(data.ctrl, data.qpos)
+    mujoco.mj_forward(model, data)
+    start = data.site("attachment_site").xpos.copy()
+    steps = round(1.0 / model.opt.timestep)
+    drift = 0.0
+    for _ in range(steps):
+        mujoco.mj_step(model, data)
+        drift = max(drift, np.linalg.norm(data.site("attachment_site").xpos - start))
+    assert warning_counts(data) == {}
+    assert drift < 1e-4
+    assert data.ncon == 0  # the arm at home touches neither itself nor the floor
