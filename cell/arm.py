@@ -246,13 +246,19 @@ def _ik_block(pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
     # Joint limits, checked last and only on branches that are otherwise fine; the lowest joint out of
     # range is reported. Angles here lie in (-π, π], so joints whose range spans 2π never fail.
-    limit = np.zeros((n, 4, 2), dtype=np.int8)
-    for j in range(5, -1, -1):  # from J6 down, so the lowest failing joint's code is the one left
-        if _WIDE[j]:
-            continue
-        vals = q[:, :, :1, j] if j < 3 else q[:, :, :, j]
-        out = (vals < LOWER[j] - 1e-12) | (vals > UPPER[j] + 1e-12)
-        limit[np.broadcast_to(out, limit.shape)] = IKReason.JOINT_LIMIT_1 + j
+    # Joint limits, checked last and only on branches that are otherwise fine; the lowest joint out of
+    # range is reported. Angles here lie in (-π, π], so J6 (range ±2π) never fails. J1..J3 are shared by
+    # both wrist branches, and so is J5's check (q5 ≥ 0 and its range is symmetric); only J4 differs.
+    def outside(j: int, v: np.ndarray) -> np.ndarray:
+        return (v < LOWER[j] - 1e-12) | (v > UPPER[j] + 1e-12)
+
+    code = np.zeros((n, 4), dtype=np.int8)
+    for j, v in ((4, q5), (2, q3), (1, q2), (0, q1)):  # from high to low: the lowest failing joint wins
+        if not _WIDE[j]:
+            code = np.where(outside(j, v), np.int8(IKReason.JOINT_LIMIT_1 + j), code)
+    j4 = np.stack([outside(3, q4), outside(3, q4f)], axis=-1)
+    limit = np.where(j4 & ((code == 0) | (code == IKReason.JOINT_LIMIT_5))[:, :, None],
+                     np.int8(IKReason.JOINT_LIMIT_4), code[:, :, None])
     reason = np.where(reason[:, :, None] == IKReason.OK, limit, reason[:, :, None])
     return q.reshape(n, 8, 6), reason.reshape(n, 8)
 
