@@ -171,3 +171,13 @@ def test_scene_holds_home_under_gravity_without_warnings():
     assert warning_counts(data) == {}
     assert drift < 1e-4
     assert data.ncon == 0  # the arm at home touches neither itself nor the floor
+
+
+def test_limit_reason_is_the_lowest_joint_out_of_range(rng):
+    sol = arm.ik(arm.fk(random_q(rng, 5_000)))
+    keep = (sol.reason == IKReason.OK) | (sol.reason >= IKReason.JOINT_LIMIT_1)  # not unreachable/singular
+    q, reason = sol.q[keep], sol.reason[keep]
+    out = (q < arm.LOWER) | (q > arm.UPPER)
+    expected = np.where(out.any(axis=1), IKReason.JOINT_LIMIT_1 + np.argmax(out, axis=1), IKReason.OK)
+    assert np.array_equal(reason, expected)
+    assert (reason == IKReason.JOINT_LIMIT_4).any() and (reason == IKReason.JOINT_LIMIT_5).any()
