@@ -71,6 +71,9 @@
                   size="0.03"/>
                 <geom name="link5_collision" class="vp6242_collision" fromto="0 -0.035 0 0 0.035 0" size="0.03"
                   mass="0.6"/>
+                <!-- wrist flange housing between the J5 axis and the tool flange -->
+                <geom name="link5b_visual" class="vp6242_visual" type="cylinder" fromto="0 0 0 0 0 0.062"
+                  size="0.026"/>
                 <body name="link6" pos="0 0 0.07" gravcomp="1">
                   <joint name="joint6" range="-6.2831853 6.2831853" class="vp6242_wrist"/>
                   <!-- tool flange, ISO 9409-1-31.5 class: 0.04 m diameter -->
