@@ -35,6 +35,7 @@ class Timed:
         t: Sample times, (K,) [s], from 0 to `duration`.
         q: Joint positions at `t`, (K, dof).
         qd: Joint velocities at `t`, (K, dof).
+        index: Fractional waypoint index reached at `t`, (K,): interpolate anything along the path with it.
     """
 
     status: TimingStatus
@@ -42,9 +43,10 @@ class Timed:
     t: np.ndarray
     q: np.ndarray
     qd: np.ndarray
+    index: np.ndarray
 
 
-def parametrize(q: np.ndarray, arc: np.ndarray, vmax: np.ndarray, amax: np.ndarray, speed: float,
+def parametrize(q: np.ndarray, arc: np.ndarray, vmax: np.ndarray, amax: np.ndarray, *, speed: float,
                 dt: float) -> Timed:
     """Time-optimal traversal of a waypoint path, sampled every `dt`.
 
@@ -69,27 +71,32 @@ def parametrize(q: np.ndarray, arc: np.ndarray, vmax: np.ndarray, amax: np.ndarr
     # Spline parameter: arc length, or joint travel scaled to metres where the tool does not move.
     step = np.maximum(np.diff(arc), _JOINT_TO_PATH * np.abs(np.diff(q, axis=0)).max(axis=1, initial=0.0))
     if q.shape[0] < 2 or step.sum() <= 0.0:
-        return Timed(TimingStatus.OK, 0.0, np.zeros(1), q[:1].copy(), np.zeros_like(q[:1]))
+        return Timed(TimingStatus.OK, 0.0, np.zeros(1), q[:1].copy(), np.zeros_like(q[:1]), np.zeros(1))
     u = np.r_[0.0, np.cumsum(step)]
     keep = np.r_[True, step > 1e-12]
+    index = np.arange(len(arc), dtype=float)[keep]
     q, arc, u = q[keep], arc[keep], u[keep]
-    length = u[-1]
-    s = u / length
-    way = np.hstack([q, (arc - arc[0])[:, None]])
+    s = u / u[-1]
+    # Two pseudo-joints ride along: the arc length (its speed limit is the layup speed) and the waypoint
+    # index (unlimited), which tells where on the path each sample is.
+    way = np.hstack([q, (arc - arc[0])[:, None], index[:, None]])
     path = toppra.SplineInterpolator(s, way)
-    vlim = np.vstack([np.c_[-vmax, vmax], [[-speed, speed]]])
-    alim = np.vstack([np.c_[-amax, amax], [[-1e3 * length, 1e3 * length]]])
+    free = 1e9
+    vlim = np.vstack([np.c_[-vmax, vmax], [[-speed, speed], [-free, free]]])
+    alim = np.vstack([np.c_[-amax, amax], [[-free, free], [-free, free]]])
     grid = s if len(s) <= _MAX_GRID else np.linspace(0.0, 1.0, _MAX_GRID)
     instance = toppra.algorithm.TOPPRA(
         [toppra.constraint.JointVelocityConstraint(vlim), toppra.constraint.JointAccelerationConstraint(alim)],
         path, gridpoints=grid, parametrizer="ParametrizeConstAccel")
     traj = instance.compute_trajectory(0.0, 0.0)
     if traj is None:
-        return Timed(TimingStatus.FAILED, float("nan"), np.zeros(0), np.zeros((0, dof)), np.zeros((0, dof)))
+        return Timed(TimingStatus.FAILED, float("nan"), np.zeros(0), np.zeros((0, dof)), np.zeros((0, dof)),
+                     np.zeros(0))
     duration = float(traj.duration)
     t = np.arange(0.0, duration, dt)
     t = np.append(t, duration) if t[-1] < duration - 1e-12 else t
-    qs = traj(t)[:, :dof]
+    sampled = traj(t)
     qds = traj(t, 1)[:, :dof]
     qds[-1] = 0.0
-    return Timed(TimingStatus.OK, duration, t, qs, qds)
+    idx = np.clip(sampled[:, dof + 1], 0.0, index[-1])
+    return Timed(TimingStatus.OK, duration, t, sampled[:, :dof], qds, idx)

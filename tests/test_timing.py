@@ -11,7 +11,7 @@ def test_limits_and_endpoints():
     s = np.linspace(0.0, 0.2, 300)
     q = np.c_[np.sin(10 * s), np.cos(5 * s), 3 * s]
     vmax, amax, speed, dt = np.array([0.8, 0.8, 0.8]), np.array([2.0, 2.0, 2.0]), 0.05, 0.002
-    timed = parametrize(q, s, vmax, amax, speed, dt)
+    timed = parametrize(q, s, vmax, amax, speed=speed, dt=dt)
     assert timed.status is TimingStatus.OK
     assert np.allclose(timed.q[0], q[0], atol=1e-9) and np.allclose(timed.q[-1], q[-1], atol=1e-9)
     assert np.all(np.abs(timed.qd) <= vmax * (1 + 1e-3))
@@ -26,7 +26,7 @@ def test_limits_and_endpoints():
 def test_pure_joint_motion_where_the_arc_stalls():
     # A stage turn about a point on its axis: the tool does not move, the stage does a full turn.
     q = np.c_[np.zeros(100), np.linspace(0.0, 2 * np.pi, 100)]
-    timed = parametrize(q, np.zeros(100), np.array([1.0, 1.0]), np.array([2.0, 2.0]), 0.05, 0.002)
+    timed = parametrize(q, np.zeros(100), np.array([1.0, 1.0]), np.array([2.0, 2.0]), speed=0.05, dt=0.002)
     assert timed.status is TimingStatus.OK
     assert abs(timed.q[-1, 1] - 2 * np.pi) < 1e-9
     assert abs(np.abs(timed.qd[:, 1]).max() - 1.0) < 1e-3
@@ -35,5 +35,15 @@ def test_pure_joint_motion_where_the_arc_stalls():
 
 
 def test_single_point_is_zero_duration():
-    timed = parametrize(np.zeros((1, 3)), np.zeros(1), np.ones(3), np.ones(3), 0.1, 0.01)
+    timed = parametrize(np.zeros((1, 3)), np.zeros(1), np.ones(3), np.ones(3), speed=0.1, dt=0.01)
     assert timed.duration == 0.0 and timed.q.shape == (1, 3)
+
+
+def test_index_tracks_the_waypoints():
+    s = np.linspace(0.0, 0.1, 50)
+    q = np.c_[s, 2 * s]
+    timed = parametrize(q, s, np.ones(2), np.ones(2) * 4, speed=0.05, dt=0.001)
+    assert timed.index[0] == 0.0 and abs(timed.index[-1] - 49.0) < 1e-9
+    assert np.all(np.diff(timed.index) >= -1e-9)
+    # q is linear in the waypoint index, so interpolating it by `index` reproduces the joint samples.
+    assert np.allclose(np.interp(timed.index, np.arange(50), q[:, 0]), timed.q[:, 0], atol=1e-6)
