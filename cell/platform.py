@@ -20,11 +20,17 @@ import enum
 from dataclasses import dataclass
 from functools import cached_property
 
+import mujoco
 import numpy as np
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
-from cell.errors import ConfigError, ShapeError
+from cell import MODELS
+from cell.errors import ConfigError, ModelError, ShapeError
+
+#: The MJCF of the platform alone, and its scene.
+MODEL_XML = MODELS / "rss6" / "rss6.xml"
+SCENE_XML = MODELS / "rss6" / "scene.xml"
 
 #: The platform normal (base z), the v of SPEC §3.
 UP = np.array([0.0, 0.0, 1.0])
@@ -1051,3 +1057,94 @@ def _golden_min(fun, lo: float, hi: float, iterations: int = 80) -> tuple[float,
             d = a + g * (b - a)
             fd = fun(d)
     return (fc, c) if fc < fd else (fd, d)
+
+
+# --------------------------------------------------------------------------------------------------------
+# MuJoCo model (models/rss6)
+# --------------------------------------------------------------------------------------------------------
+
+
+def _id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
+    i = mujoco.mj_name2id(model, kind, name)
+    if i < 0:
+        raise ModelError(f"the model has no {kind.name[6:].lower()} named {name!r}; is the prefix right?")
+    return i
+
+
+def base_transform(model: mujoco.MjModel, data: mujoco.MjData, *, prefix: str = "") -> np.ndarray:
+    """(4, 4) pose of the platform base frame (body ``base``) in the world, from ``data``'s kinematics."""
+    b = _id(model, mujoco.mjtObj.mjOBJ_BODY, prefix + "base")
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = data.xmat[b].reshape(3, 3), data.xpos[b]
+    return T
+
+
+def top_pose(model: mujoco.MjModel, data: mujoco.MjData, *, prefix: str = "") -> np.ndarray:
+    """(4, 4) pose of the simulated ``top`` site in the platform base frame."""
+    s = _id(model, mujoco.mjtObj.mjOBJ_SITE, prefix + "top")
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = data.site_xmat[s].reshape(3, 3), data.site_xpos[s]
+    return np.linalg.inv(base_transform(model, data, prefix=prefix)) @ T
+
+
+def set_configuration(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    T: np.ndarray,
+    geometry: Geometry = REFERENCE,
+    *,
+    theta: np.ndarray | None = None,
+    prefix: str = "",
+) -> np.ndarray:
+    """Put the simulated platform in the closed configuration of top pose T, and aim its servos there.
+
+    Writes the crank hinges, the rods' ball joints (the rotation that turns each rod onto its direction
+    without spin) and the platform's free joint, sets the crank actuators' ctrl to θ, and runs
+    mj_forward. Works on an attached copy too (``prefix``), wherever its base is in the world.
+
+    Args:
+        model, data: A model holding models/rss6 (standalone or attached with ``prefix``).
+        T: (4, 4) top pose in the platform base frame.
+        geometry: The geometry the model was built with.
+        theta: (6,) crank angles [rad]; None takes ``ik(T).theta``.
+        prefix: The attach prefix of the platform's names.
+
+    Returns:
+        (6,) the crank angles written [rad].
+    """
+    T = _as_poses(T)[0]
+    theta = ik(T, geometry).theta[0] if theta is None else _as_angles(theta)[0]
+    if not np.isfinite(theta).all():
+        raise ConfigError(None, "T", np.round(T, 6).tolist(), "a top pose every leg can reach")
+    for k in range(6):
+        j = _id(model, mujoco.mjtObj.mjOBJ_JOINT, f"{prefix}crank{k + 1}")
+        data.qpos[model.jnt_qposadr[j]] = theta[k]
+    mujoco.mj_kinematics(model, data)
+    base = base_transform(model, data, prefix=prefix)
+    n_world = rod_directions(T, theta, geometry)[0] @ base[:3, :3].T
+    for k in range(6):
+        crank = _id(model, mujoco.mjtObj.mjOBJ_BODY, f"{prefix}crank{k + 1}")
+        rod = _id(model, mujoco.mjtObj.mjOBJ_BODY, f"{prefix}rod{k + 1}")
+        R0 = np.empty(9)
+        mujoco.mju_quat2Mat(R0, model.body_quat[rod])
+        m = (data.xmat[crank].reshape(3, 3) @ R0.reshape(3, 3)).T @ n_world[k]
+        # The shortest rotation taking the rod's z onto m: quaternion (1 + m_z, z × m), normalised.
+        q = np.array([1.0 + m[2], -m[1], m[0], 0.0])
+        j = _id(model, mujoco.mjtObj.mjOBJ_JOINT, f"{prefix}rod{k + 1}")
+        data.qpos[model.jnt_qposadr[j] : model.jnt_qposadr[j] + 4] = q / np.linalg.norm(q)
+    world = base @ T
+    j = _id(model, mujoco.mjtObj.mjOBJ_JOINT, f"{prefix}platform")
+    adr = model.jnt_qposadr[j]
+    data.qpos[adr : adr + 3] = world[:3, 3]
+    mujoco.mju_mat2Quat(data.qpos[adr + 3 : adr + 7], world[:3, :3].ravel())
+    data.qvel[:] = 0.0
+    for k in range(6):
+        data.ctrl[_id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{prefix}crank{k + 1}")] = theta[k]
+    mujoco.mj_forward(model, data)
+    return theta
+
+
+def closure_residual(model: mujoco.MjModel, data: mujoco.MjData) -> float:
+    """Largest |efc_pos| over the model's equality rows [m] (the six connects for models/rss6)."""
+    rows = data.efc_type[: data.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+    return float(np.abs(data.efc_pos[: data.nefc][rows]).max(initial=0.0))

@@ -1,0 +1,25 @@
+<mujoco model="rss6 scene">
+  <!-- The platform on a floor, with light and a camera. The floor is the floor plate's underside. -->
+  <include file="rss6.xml"/>
+
+  <statistic center="0 0 0.08" extent="0.5"/>
+
+  <visual>
+    <headlight diffuse="0.6 0.6 0.6" ambient="0.3 0.3 0.3" specular="0 0 0"/>
+    <global azimuth="120" elevation="-25"/>
+  </visual>
+
+  <asset>
+    <texture type="skybox" builtin="gradient" rgb1="0.3 0.5 0.7" rgb2="0 0 0" width="512" height="3072"/>
+    <texture type="2d" name="groundplane" builtin="checker" mark="edge" rgb1="0.2 0.3 0.4" rgb2="0.1 0.2 0.3"
+             markrgb="0.8 0.8 0.8" width="300" height="300"/>
+    <material name="groundplane" texture="groundplane" texuniform="true" texrepeat="5 5" reflectance="0.2"/>
+  </asset>
+
+  <worldbody>
+    <light pos="0 0 1.5" dir="0 0 -1" directional="true"/>
+    <!-- 60 mm below the base frame: the 50 mm deck plus the 10 mm floor plate -->
+    <geom name="floor" pos="0 0 -0.06" size="0 0 0.05" type="plane" material="groundplane"/>
+    <camera name="overview" pos="0.55 -0.55 0.45" xyaxes="0.707 0.707 0 -0.35 0.35 0.87"/>
+  </worldbody>
+</mujoco>
