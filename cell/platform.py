@@ -424,12 +424,10 @@ def ik(T: np.ndarray, geometry: Geometry = REFERENCE) -> PlatformIK:
 
 def _ik_block(T: np.ndarray, g: Geometry, theta: np.ndarray, other: np.ndarray, reason: np.ndarray) -> None:
     """`ik` on one block of poses, writing into ``theta``, ``other`` and ``reason`` (all (n, 6))."""
-    n = len(T)
-    R = T[:, :3, :3].reshape(n * 3, 3)
-    # d_i − a_i for all legs with one GEMM, (n·3, 3) @ (3, 6), then (n, 6) arrays per component.
-    e = (R @ g.top.T).reshape(n, 3, 6)
-    e += T[:, :3, 3:4] - g.base.T[None]
-    ex, ey, ez = e[:, 0], e[:, 1], e[:, 2]
+    # Rows of [R | c] as three contiguous (n, 4) arrays, so every per-leg array below is contiguous (n, 6).
+    rows = np.ascontiguousarray(T[:, :3, :].transpose(1, 0, 2))
+    top = np.vstack((g.top.T, np.ones(6)))  # (4, 6): [t_i; 1], so [R | c] @ top = d_i
+    ex, ey, ez = (rows[k] @ top - g.base[:, k] for k in range(3))
     h, ax = g.crank_zeros, g.crank_axes
     r, L = g.r, g.L
     # Horizontal shafts (checked by Geometry): h_i has no z, v = z, so z_i = e_z.
@@ -445,14 +443,18 @@ def _ik_block(T: np.ndarray, g: Geometry, theta: np.ndarray, other: np.ndarray, 
     rho2 += z * z
     disc = rho2 - p * p
     reach = disc >= 0.0
-    np.maximum(disc, 0.0, out=disc)
-    root = np.sqrt(disc, out=disc)
+    with np.errstate(invalid="ignore"):
+        root = np.sqrt(disc, out=disc)  # NaN out of reach, and NaN carries on into θ
     root *= g.branch
     px, pz, rz, rx = p * x, p * z, root * z, root * x
     cos = np.add(px, rz, out=px)  # ρ² cos θ; atan2 does not need the ρ²
     sin = np.subtract(pz, rx, out=pz)
     np.arctan2(sin, cos, out=theta)
-    np.arctan2(pz + 2.0 * rx, cos - 2.0 * rz, out=other)
+    rx *= 2.0
+    rz *= 2.0
+    rx += sin
+    rz -= cos
+    np.arctan2(rx, np.negative(rz, out=rz), out=other)
 
     lo, hi = g.crank_limits
     # The rod end's misalignment is e_i · axis_i / L: it does not depend on θ (h and v are normal to it).
@@ -460,27 +462,30 @@ def _ik_block(T: np.ndarray, g: Geometry, theta: np.ndarray, other: np.ndarray, 
     mis += ey * ax[:, 1]
     np.abs(mis, out=mis)
     # Top cone: L n_i · R s_i, with L n_i = e_i − r (cos θ_i h_i + sin θ_i v).
-    s = (R @ g.top_sockets.T).reshape(n, 3, 6)
+    sx, sy, sz = (rows[k, :, :3] @ g.top_sockets.T for k in range(3))
     rho2 *= 1.0 / r
     cos /= rho2
     sin /= rho2
-    cone = ex * s[:, 0]
-    cone += ey * s[:, 1]
-    cone += ez * s[:, 2]
-    hs = h[:, 0] * s[:, 0]
-    hs += h[:, 1] * s[:, 1]
-    hs *= cos
-    cone -= hs
-    sin *= s[:, 2]
+    cone = ex * sx
+    cone += ey * sy
+    cone += ez * sz
+    sx *= h[:, 0]
+    sy *= h[:, 1]
+    sx += sy
+    sx *= cos
+    cone -= sx
+    sin *= sz
     cone -= sin
-    bad_cone = mis > L * np.sin(g.cone_bottom)
-    bad_cone |= cone < L * np.cos(g.cone_top)
-    reason[...] = bad_cone * np.int8(IKReason.BALL_JOINT_CONE)
-    reason[(theta < lo) | (theta > hi)] = IKReason.CRANK_LIMIT
-    not_reach = ~reach
-    reason[not_reach] = IKReason.OUT_OF_REACH
-    theta[not_reach] = np.nan
-    other[not_reach] = np.nan
+    # Reason codes by priority: out of reach (3) over crank limit (2) over cone (1); then map the priority
+    # to the IKReason code with (4 − priority) mod 4, which sends 0, 1, 2, 3 to OK, CONE, LIMIT, REACH.
+    prio = np.greater(mis, L * np.sin(g.cone_bottom)).view(np.int8)
+    prio |= (cone < L * np.cos(g.cone_top)).view(np.int8)
+    limit = theta < lo
+    limit |= theta > hi
+    np.maximum(prio, limit.view(np.int8) * np.int8(2), out=prio)
+    np.maximum(prio, (~reach).view(np.int8) * np.int8(3), out=prio)
+    np.subtract(np.int8(4), prio, out=reason)
+    reason &= np.int8(3)
 
 
 # --------------------------------------------------------------------------------------------------------
