@@ -124,11 +124,13 @@ def _reference_crank_frames(base: np.ndarray, top: np.ndarray) -> tuple[np.ndarr
 
 
 def _level_height(base: np.ndarray, top: np.ndarray, zeros: np.ndarray, r: float, L: float) -> float:
-    """Height at which the level, centred platform has every crank at θ = 0 (legs must agree)."""
+    """Height at which the level, centred platform has every crank at θ = 0 (the legs' mean)."""
     tips = base + r * zeros
     horizontal = np.linalg.norm((top - tips)[:, :2], axis=1)
-    heights = np.sqrt(L * L - horizontal**2)
-    return float(np.mean(heights))
+    if horizontal.max() > L * (1 + 1e-12):
+        need = f"a layout whose level home closes (it needs rods of {horizontal.max():.4f} m)"
+        raise ConfigError(None, "home_height", None, need)
+    return float(np.mean(np.sqrt(np.maximum(L * L - horizontal**2, 0.0))))
 
 
 def _unit_rows(arr: np.ndarray, name: str) -> np.ndarray:
