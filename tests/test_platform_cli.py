@@ -1,0 +1,69 @@
+"""`cell platform ik|fk` and the platform bench rows."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+
+from cell import bench, cli
+from cell import platform as P
+from cell.benchmarks import platform as platform_bench
+from cell.commands import platform as command
+
+
+def _run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
+    # Only this command's parser, so the test does not depend on the other sub-commands being present.
+    parser = argparse.ArgumentParser(prog="cell")
+    command.register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    code = args.func(args)
+    return code, capsys.readouterr().out
+
+
+def test_the_command_and_the_suite_are_registered() -> None:
+    assert "cell.commands.platform" in cli.COMMANDS
+    assert "cell.benchmarks.platform" in bench.SUITES
+
+
+def test_ik_then_fk_round_trips_in_mm_and_degrees(capsys: pytest.CaptureFixture[str]) -> None:
+    pose = {"x-mm": 12.5, "y-mm": -7.0, "z-mm": 160.0, "roll-deg": 3.0, "pitch-deg": -4.0, "yaw-deg": 6.0}
+    argv = ["platform", "ik", "--json"] + [a for k, v in pose.items() for a in (f"--{k}", str(v))]
+    code, out = _run(argv, capsys)
+    ik = json.loads(out)
+    assert code == 0 and ik["pose_valid"] and ik["reason"] == ["OK"] * 6
+    T = P.pose(np.array([12.5, -7.0, 160.0]) * 1e-3, np.deg2rad([3.0, -4.0, 6.0]))
+    np.testing.assert_allclose(ik["theta_deg"], np.rad2deg(P.ik(T).theta[0]), atol=1e-12)
+
+    code, out = _run(["platform", "fk", "--json", "--theta-deg", *map(str, ik["theta_deg"])], capsys)
+    fk = json.loads(out)
+    assert code == 0 and fk["status"] == "CONVERGED"
+    for key, value in pose.items():
+        assert fk["pose"][key.replace("-", "_")] == pytest.approx(value, abs=1e-7)
+
+
+def test_ik_defaults_to_home_and_knows_the_compensation_pose(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out = _run(["platform", "ik", "--json"], capsys)
+    assert code == 0 and json.loads(out)["theta_deg"] == pytest.approx([0.0] * 6, abs=1e-9)
+    code, out = _run(["platform", "ik", "--paper-compensation", "--json"], capsys)
+    comp = json.loads(out)
+    assert code == 0 and comp["pose"]["roll_deg"] == pytest.approx(4.0)
+    assert comp["pose"]["y_mm"] == pytest.approx(13.0)
+    assert comp["pose"]["z_mm"] == pytest.approx(P.REFERENCE.home_height * 1e3 + 8.0)
+
+
+def test_unreachable_pose_exits_1_and_says_why(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out = _run(["platform", "ik", "--z-mm", "260"], capsys)
+    assert code == 1 and "OUT_OF_REACH" in out
+    code, out = _run(["platform", "ik", "--z-mm", "260", "--json"], capsys)
+    assert json.loads(out)["theta_deg"] == [None] * 6
+
+
+def test_bench_rows_are_measured() -> None:
+    rows = {r.name: r for r in platform_bench.rows(1)}
+    assert set(rows) == {"platform_ik_legs_per_s", "platform_fk_us_median", "platform_scene_steps_per_s"}
+    assert all(np.isfinite(r.value) and r.value > 0 for r in rows.values())
+    assert rows["platform_fk_us_median"].extra["converged"] == 1.0
+    assert rows["platform_fk_us_median"].extra["median_iterations"] >= 2
