@@ -167,7 +167,7 @@ class Geometry:
         crank_zeros: (6, 3) horizontal unit crank directions h_i at θ = 0; None derives them from
             ``crank_axes`` (or gives SPEC §3's tangential zeros, each pointing toward its own top joint).
         home_height: Height of the ``top`` frame at home [m]; None gives the level pose with every crank
-            at θ = 0 (150.08 mm for the reference layout).
+            at θ = 0 (150.089 mm for the reference layout).
     """
 
     a: float = 0.160
