@@ -1,0 +1,109 @@
+"""Per-step checks of a layup: roller normality, roller axis, contact distance, tracking, collisions, the
+closed chains and MuJoCo warnings.
+
+The geometric checks are batched over the logged control steps (`geometric`); the physics checks read the
+live `MjData` (`collisions`, `chain_residual`, `warnings`). `step` runs all of them on one state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+
+@dataclass(frozen=True)
+class GeometricChecks:
+    """Roller checks over K steps (NaN where not applicable).
+
+    Attributes:
+        normal_error_deg: (K,) angle between z_tool and the inward surface normal at the closest point.
+        axis_error_deg: (K,) deviation of the roller axis y_tool from perpendicular to the path tangent.
+        contact_error_mm: (K,) signed distance of the contact line from the surface (+ = above it).
+        tracking_error_mm: (K,) distance of the simulated contact point from the path target, in the
+            mandrel frame.
+    """
+
+    normal_error_deg: np.ndarray
+    axis_error_deg: np.ndarray
+    contact_error_mm: np.ndarray
+    tracking_error_mm: np.ndarray
+
+
+def geometric(mandrel: Any, tool_rel: np.ndarray, target_rel: np.ndarray) -> GeometricChecks:
+    """Checks of the roller against the mandrel and the path.
+
+    Args:
+        mandrel: A `cell.mandrels` mandrel (its `query(points)` gives closest points and outward normals).
+        tool_rel: Simulated tool poses in the mandrel frame, (K, 4, 4).
+        target_rel: Path targets in the mandrel frame, (K, 4, 4).
+    """
+    pos = tool_rel[:, :3, 3]
+    q = mandrel.query(pos)
+    z_tool = tool_rel[:, :3, 2]
+    cos_n = np.clip(np.einsum("ij,ij->i", z_tool, -q.normal), -1.0, 1.0)
+    normal = np.degrees(np.arccos(cos_n))
+    tangent = target_rel[:, :3, 0]
+    axis = np.degrees(np.arcsin(np.clip(np.abs(np.einsum("ij,ij->i", tool_rel[:, :3, 1], tangent)), 0.0, 1.0)))
+    tracking = 1e3 * np.linalg.norm(pos - target_rel[:, :3, 3], axis=1)
+    return GeometricChecks(normal_error_deg=normal, axis_error_deg=axis, contact_error_mm=1e3 * q.distance,
+                           tracking_error_mm=tracking)
+
+
+def pose_from_sensor(pos: np.ndarray, quat: np.ndarray) -> np.ndarray:
+    """(K, 4, 4) poses from `framepos` (K, 3) and `framequat` (K, 4, scalar first) readings."""
+    out = np.tile(np.eye(4), (len(pos), 1, 1))
+    out[:, :3, :3] = Rotation.from_quat(quat, scalar_first=True).as_matrix()
+    out[:, :3, 3] = pos
+    return out
+
+
+def collisions(model: mujoco.MjModel, data: mujoco.MjData) -> list[tuple[str, str, float]]:
+    """Every active contact as (geom1, geom2, distance [m]).
+
+    The roller never appears with the mandrel: their contact bits are disjoint by construction
+    (`cell.workcell`), because compaction is checked geometrically rather than simulated. Any contact
+    that exists is therefore a collision.
+    """
+    out = []
+    for i in range(data.ncon):
+        c = data.contact[i]
+        out.append((model.geom(c.geom[0]).name, model.geom(c.geom[1]).name, float(c.dist)))
+    return out
+
+
+def chain_residual(model: mujoco.MjModel, data: mujoco.MjData) -> float:
+    """Largest gap of a closed chain: the `connect` equality rows' violation (`efc_pos`) [m]; 0 if none."""
+    n = data.nefc
+    if n == 0:
+        return 0.0
+    rows = data.efc_type[:n] == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+    if not rows.any():
+        return 0.0
+    connect = model.eq_type[data.efc_id[:n][rows]] == mujoco.mjtEq.mjEQ_CONNECT
+    return float(np.abs(data.efc_pos[:n][rows][connect]).max()) if connect.any() else 0.0
+
+
+def warnings(data: mujoco.MjData) -> dict[str, int]:
+    """Non-zero MuJoCo warning counters by name (mjtWarning)."""
+    return {mujoco.mjtWarning(i).name: int(w.number) for i, w in enumerate(data.warning) if w.number}
+
+
+@dataclass(frozen=True)
+class StepReport:
+    """All checks on one state."""
+
+    geometric: GeometricChecks
+    collisions: list[tuple[str, str, float]]
+    chain_residual: float
+    warnings: dict[str, int]
+
+
+def step(model: mujoco.MjModel, data: mujoco.MjData, mandrel: Any, tool_rel: np.ndarray,
+         target_rel: np.ndarray) -> StepReport:
+    """Every check on the current state, with the tool and target poses in the mandrel frame, (4, 4)."""
+    geo = geometric(mandrel, tool_rel[None], target_rel[None])
+    return StepReport(geo, collisions(model, data), chain_residual(model, data), warnings(data))
