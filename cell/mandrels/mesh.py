@@ -1,0 +1,179 @@
+"""A mandrel from any triangle mesh file (STL, OBJ or PLY), loaded with trimesh."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from typing import ClassVar
+
+import mujoco
+import numpy as np
+import trimesh
+
+from cell.errors import ConfigError, ModelError
+from cell.mandrels.base import LayupSamples, Mandrel, SurfaceQuery, add_geom_pair, add_mesh_asset, as_points
+from cell.mandrels.meshing import chain_edges
+
+#: File types a mesh mandrel may be loaded from.
+MESH_SUFFIXES = (".stl", ".obj", ".ply")
+#: Unit names and their scale to metres.
+MESH_UNITS = {"mm": 1e-3, "m": 1.0}
+
+
+@dataclass(frozen=True, eq=False)
+class MeshMandrel(Mandrel):
+    """A mandrel whose solid is a triangle mesh file.
+
+    Frame: with ``mount = "base"`` (default) the mesh is translated so that the centre of its bounding
+    box's bottom face is the origin (the mounting point); with ``mount = "file"`` the file's coordinates are
+    the mandrel frame. z is the chuck axis in both cases. The layup surface is the set of triangles whose
+    outward normal is within ``layup_max_tilt`` [rad] of +z.
+
+    Queries use trimesh (closest point, face normals); ``SurfaceQuery.patch`` is the triangle index, and
+    ``layup_patches`` lists the layup triangles. The sign of the distance comes from ray-based containment
+    when the mesh is watertight and from the closest face's normal otherwise.
+
+    MuJoCo collides a mesh geom as its convex hull, which is wrong for a concave mesh: the hull fills the
+    concavities. The collision geom here is that hull (documented, not hidden); the project's collision
+    checks must use `clearance`, which is exact for the mesh itself.
+    """
+
+    path: str
+    units: str = "mm"
+    mount: str = "base"
+    layup_max_tilt: float = float(np.radians(80.0))
+    kind: ClassVar[str] = "mesh"
+
+    def __post_init__(self) -> None:
+        if self.units not in MESH_UNITS:
+            raise ConfigError(None, "units", self.units, f"one of {sorted(MESH_UNITS)}")
+        if self.mount not in ("base", "file"):
+            raise ConfigError(None, "mount", self.mount, "'base' or 'file'")
+        if not 0 < self.layup_max_tilt <= np.pi:
+            raise ConfigError(None, "layup_max_tilt", self.layup_max_tilt, "an angle in (0, pi] [rad]")
+        _ = self.trimesh  # load now so that a bad file fails at construction
+
+    @cached_property
+    def trimesh(self) -> trimesh.Trimesh:
+        """The solid in the mandrel frame [m]."""
+        mesh = load_mesh(self.path, MESH_UNITS[self.units])
+        if self.mount == "base":
+            lo, hi = mesh.bounds
+            mesh.apply_translation(-np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]]))
+        return mesh
+
+    def _patches(self) -> tuple:
+        return ()
+
+    @property
+    def patch_names(self) -> tuple[str, ...]:
+        return ("surface",)
+
+    @cached_property
+    def layup_faces(self) -> np.ndarray:
+        """Indices of the layup triangles."""
+        return np.flatnonzero(self.trimesh.face_normals[:, 2] >= np.cos(self.layup_max_tilt) - 1e-12)
+
+    @property
+    def layup_patches(self) -> tuple[int, ...]:
+        return tuple(int(i) for i in self.layup_faces)
+
+    def surface(self, name: str) -> None:
+        raise ModelError(f"a mesh mandrel ({self.path}) has no parametric form; use query() instead")
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        p = as_points(points)
+        if self.trimesh.is_watertight:
+            return self.trimesh.contains(p)
+        q = self.query(p, signed=False)
+        return np.einsum("ij,ij->i", p - q.point, q.normal) < 0
+
+    def query(self, points: np.ndarray, signed: bool = True) -> SurfaceQuery:
+        p = as_points(points)
+        cp, dist, tri = trimesh.proximity.closest_point(self.trimesh, p)
+        normal = self.trimesh.face_normals[tri]
+        if signed:
+            if self.trimesh.is_watertight:
+                inside = self.trimesh.contains(p) & (dist > 1e-12)
+            else:
+                inside = np.einsum("ij,ij->i", p - cp, normal) < 0
+            dist = np.where(inside, -dist, dist)
+        return SurfaceQuery(point=np.asarray(cp, float), normal=np.asarray(normal, float),
+                            distance=np.asarray(dist, float), patch=np.asarray(tri, int))
+
+    def on_layup(self, points: np.ndarray, tol: float = 1e-7) -> np.ndarray:
+        q = self.query(points, signed=False)
+        mask = np.zeros(len(self.trimesh.faces), bool)
+        mask[self.layup_faces] = True
+        return (q.distance <= tol) & mask[q.patch]
+
+    def boundaries(self, resolution: float = 0.002) -> list[np.ndarray]:
+        """The boundary loops of the layup triangles (edges used by exactly one of them)."""
+        faces = self.trimesh.faces[self.layup_faces]
+        edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+        once = trimesh.grouping.group_rows(edges, require_count=1)
+        return [self.trimesh.vertices[c] for c in chain_edges(edges[once])]
+
+    def mesh(self, resolution: float = 0.002) -> trimesh.Trimesh:
+        """A copy of the loaded mesh (its own resolution)."""
+        return self.trimesh.copy()
+
+    def layup_samples(self, spacing: float) -> LayupSamples:
+        """Samples at the centroids of a barycentric subdivision of each layup triangle."""
+        mesh = self.trimesh
+        tri = mesh.triangles[self.layup_faces]
+        longest = np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max(axis=1)
+        level = np.maximum(1, np.ceil(longest / spacing)).astype(int)
+        pts, area, patch = [], [], []
+        for k in np.unique(level):
+            sel = np.flatnonzero(level == k)
+            bary = _sub_centroids(int(k))
+            t = tri[sel]
+            pts.append(np.einsum("bj,fjc->fbc", bary, t).reshape(-1, 3))
+            area.append(np.repeat(mesh.area_faces[self.layup_faces[sel]] / len(bary), len(bary)))
+            patch.append(np.repeat(self.layup_faces[sel], len(bary)))
+        patch_a = np.concatenate(patch)
+        return LayupSamples(np.concatenate(pts), mesh.face_normals[patch_a], np.concatenate(area), patch_a)
+
+    def _mj_pieces(self, child: mujoco.MjSpec, body: mujoco.MjsBody) -> None:
+        add_mesh_asset(child, "mandrel_mesh", self.trimesh)
+        add_geom_pair(body, "mesh", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="mandrel_mesh")
+
+    def _inertia_resolution(self) -> float:
+        return 0.0
+
+
+def _sub_centroids(k: int) -> np.ndarray:
+    """Barycentric coordinates (k^2, 3) of the centroids of a triangle split into k^2 equal triangles."""
+    out = []
+    for i in range(k):
+        for j in range(k - i):
+            out.append(((i + 1 / 3) / k, (j + 1 / 3) / k))
+            if i + j < k - 1:
+                out.append(((i + 2 / 3) / k, (j + 2 / 3) / k))
+    uv = np.asarray(out)
+    return np.column_stack([1 - uv.sum(1), uv[:, 0], uv[:, 1]])
+
+
+def load_mesh(path: str | Path, scale: float = 1.0) -> trimesh.Trimesh:
+    """Load a triangle mesh file and scale it to metres.
+
+    Raises:
+        ModelError: The file is missing, not STL/OBJ/PLY, unreadable or has no triangles.
+    """
+    p = Path(path)
+    allowed = "an existing STL, OBJ or PLY triangle mesh file"
+    if p.suffix.lower() not in MESH_SUFFIXES:
+        raise ModelError(f"mesh file {p}: suffix {p.suffix!r} is not allowed; expected {allowed}")
+    if not p.is_file():
+        raise ModelError(f"mesh file {p} does not exist; expected {allowed}")
+    try:
+        loaded = trimesh.load(p, force="mesh", process=True)
+    except Exception as exc:  # trimesh raises many types for corrupt files
+        raise ModelError(f"mesh file {p} cannot be read ({exc}); expected {allowed}") from exc
+    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+        raise ModelError(f"mesh file {p} has no triangles; expected {allowed}")
+    mesh = loaded.copy()
+    mesh.apply_scale(scale)
+    return mesh
