@@ -208,7 +208,8 @@ class YShape(Mandrel):
             _positive(k, getattr(self, k))
         r, rn = self.branch_radius, self.node_radius
         if rn <= r / np.sin(np.pi / 3) * (1 + 1e-6):
-            raise ConfigError(None, "node_radius", rn, f"> branch_radius / sin 60 deg = {r / np.sin(np.pi / 3)} m")
+            raise ConfigError(None, "node_radius", rn,
+                              f"> branch_radius / sin 60 deg = {r / np.sin(np.pi / 3)} m")
         if self.post_radius >= self.s0:
             raise ConfigError(None, "post_radius", self.post_radius,
                               f"< sqrt(node_radius^2 - branch_radius^2) = {self.s0} m")
@@ -302,11 +303,12 @@ class YShape(Mandrel):
         boundary = trimesh.grouping.group_rows(sub.edges_sorted, require_count=1)
         loops = chain_edges(sub.edges_sorted[boundary])
         if len(loops) != len(tubes):
-            raise ModelError(f"YShape.mesh: the node's holes merged at resolution {resolution} m; use a finer one")
+            raise ModelError(f"YShape.mesh: the node's holes merged at resolution {resolution} m; "
+                             "use a finer one")
         for a, rad, s_in, s_out in tubes:
             # The ball's hole rim nearest this tube's axis; the tube's rings take the rim vertices'
             # azimuths about the axis, so the strip from the rim to the crease circle cannot fold.
-            loop = max(loops, key=lambda lp, a=a: float(np.mean(_directions(ball.vertices[lp[:-1]]) @ a)))[:-1]
+            loop = max(loops, key=lambda lp, a=a: float(np.mean(_directions(ball.vertices[lp]) @ a)))[:-1]
             e1 = np.array(_Z) if abs(a[2]) < 0.5 else np.array([1.0, 0.0, 0.0])
             e2 = np.cross(a, e1)
             d = ball.vertices[loop]

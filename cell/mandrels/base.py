@@ -1,4 +1,4 @@
-"""What every mandrel provides: surface queries, parametric patches, boundaries, a mesh and MuJoCo geometry."""
+"""What every mandrel provides: surface queries, parametric patches, boundaries, mesh, MuJoCo geometry."""
 
 from __future__ import annotations
 

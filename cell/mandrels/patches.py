@@ -95,7 +95,8 @@ class RectPatch(Patch):
 
     def point(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         u, v = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
-        return np.asarray(self.origin) + u[..., None] * np.asarray(self.eu) + v[..., None] * np.asarray(self.ev)
+        eu, ev = np.asarray(self.eu), np.asarray(self.ev)
+        return np.asarray(self.origin) + u[..., None] * eu + v[..., None] * ev
 
     def normal(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         u, _ = np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float))
@@ -162,7 +163,9 @@ class AnnulusPatch(Patch):
 
 @dataclass(frozen=True, eq=False)
 class CylinderPatch(Patch):
-    """Cylinder side ``origin + s axis + r (cos psi e1 + sin psi e2)``, s in [s_min, s_max] [m], psi in [0, 2 pi).
+    """Cylinder side ``origin + s axis + r (cos psi e1 + sin psi e2)``, s in [s_min, s_max] [m].
+
+    psi is in [0, 2 pi).
 
     ``e1`` and ``e2`` are orthonormal and perpendicular to ``axis``; the outward normal is radial.
     """
