@@ -43,14 +43,17 @@ def geometric(mandrel: Any, tool_rel: np.ndarray, target_rel: np.ndarray) -> Geo
     """
     pos = tool_rel[:, :3, 3]
     q = mandrel.query(pos)
-    z_tool = tool_rel[:, :3, 2]
-    cos_n = np.clip(np.einsum("ij,ij->i", z_tool, -q.normal), -1.0, 1.0)
-    normal = np.degrees(np.arccos(cos_n))
-    tangent = target_rel[:, :3, 0]
-    axis = np.degrees(np.arcsin(np.clip(np.abs(np.einsum("ij,ij->i", tool_rel[:, :3, 1], tangent)), 0.0, 1.0)))
+    normal = np.degrees(_angle(tool_rel[:, :3, 2], -q.normal))
+    # The roller axis should be perpendicular to the tangent: its error is 90° minus their angle.
+    axis = np.abs(90.0 - np.degrees(_angle(tool_rel[:, :3, 1], target_rel[:, :3, 0])))
     tracking = 1e3 * np.linalg.norm(pos - target_rel[:, :3, 3], axis=1)
     return GeometricChecks(normal_error_deg=normal, axis_error_deg=axis, contact_error_mm=1e3 * q.distance,
                            tracking_error_mm=tracking)
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Angle between row vectors [rad]; atan2 keeps full precision near 0 and π, unlike arccos."""
+    return np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.einsum("ij,ij->i", a, b))
 
 
 def pose_from_sensor(pos: np.ndarray, quat: np.ndarray) -> np.ndarray:
@@ -71,8 +74,14 @@ def collisions(model: mujoco.MjModel, data: mujoco.MjData) -> list[tuple[str, st
     out = []
     for i in range(data.ncon):
         c = data.contact[i]
-        out.append((model.geom(c.geom[0]).name, model.geom(c.geom[1]).name, float(c.dist)))
+        out.append((geom_label(model, c.geom[0]), geom_label(model, c.geom[1]), float(c.dist)))
     return out
+
+
+def geom_label(model: mujoco.MjModel, geom: int) -> str:
+    """A geom's name, or `body#index` for an unnamed geom."""
+    name = model.geom(geom).name
+    return name or f"{model.body(model.geom_bodyid[geom]).name}#{geom}"
 
 
 def chain_residual(model: mujoco.MjModel, data: mujoco.MjData) -> float:

@@ -123,8 +123,8 @@ def build_spec(config: CellConfig) -> mujoco.MjSpec:
 
     world = spec.worldbody
     spec.add_material(name="floor", rgba=(0.32, 0.36, 0.4, 1.0), reflectance=0.05)
-    world.add_light(name="key", pos=(0.3, -0.6, 1.6), dir=(-0.2, 0.4, -1.0), type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
-                    diffuse=(0.7, 0.7, 0.7))
+    world.add_light(name="key", pos=(0.3, -0.6, 1.6), dir=(-0.2, 0.4, -1.0),
+                    type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, diffuse=(0.7, 0.7, 0.7))
     world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=(1.5, 1.5, 0.05), material="floor",
                    group=0)
 
@@ -195,12 +195,10 @@ def _set_contact_bits(spec: mujoco.MjSpec) -> None:
     both with conaffinity 3, so they touch everything but each other: compaction is checked
     geometrically (cell.checks), and any contact left is a collision.
     """
-    for geom in spec.geoms:
-        if geom.contype == 0 and geom.conaffinity == 0:
-            continue
-        if geom.name == "arm/head/roller_collision":
-            geom.contype, geom.conaffinity = 8, 3
-        elif geom.parent.name == "platform/stage/mandrel_mount":
+    roller = spec.geom("arm/head/roller_collision")
+    roller.contype, roller.conaffinity = 8, 3
+    for geom in spec.body("platform/stage/mandrel_mount").find_all(mujoco.mjtObj.mjOBJ_GEOM):
+        if geom.contype or geom.conaffinity:
             geom.contype, geom.conaffinity = 4, 3
 
 
