@@ -56,13 +56,16 @@ class Layout:
     """Where the two robots stand.
 
     Attributes:
-        arm_base: Pose of the arm base (on the floor) in the world, (4, 4) [m].
+        arm_base: Pose of the arm base in the world, (4, 4) [m].
         platform_base: Pose of the platform base frame in the world, (4, 4) [m].
+        stage_yaw: Rotation of the stage on the platform's mount about the normal [rad]. The planner works
+            at the stage's azimuth 0 (its +x), so this turns the working side of the mandrel to the arm.
     """
 
-    arm_base: np.ndarray = field(default_factory=lambda: transform((-0.36, 0.0, 0.0)))
+    arm_base: np.ndarray = field(default_factory=lambda: transform((0.0, 0.36, 0.0), (0.0, 0.0, -90.0)))
     # The rss6 base frame is the deck top; its floor plate reaches 60 mm below it.
     platform_base: np.ndarray = field(default_factory=lambda: transform((0.0, 0.0, 0.06)))
+    stage_yaw: float = np.pi / 2
 
 
 @dataclass(frozen=True)
@@ -154,7 +157,9 @@ def build_spec(config: CellConfig) -> mujoco.MjSpec:
         config.mandrel.add_to(mandrel_body, prefix="")
     else:
         mandrel_body.add_site(name="mandrel", group=4, size=(0.004, 0, 0))
-    platform_spec.site("mount").attach_body(stage_spec.body("stage_base"), "stage/", "")
+    mount = platform_spec.site("mount")
+    mount.quat = Rotation.from_euler("z", config.layout.stage_yaw).as_quat(scalar_first=True)
+    mount.attach_body(stage_spec.body("stage_base"), "stage/", "")
     spec.attach(platform_spec, prefix="platform/", frame=platform_frame)
 
     # Both robots are bolted down: their bases rest on the floor by construction.

@@ -101,7 +101,7 @@ def test_normal_error_reads_the_roller_tilt(tilt):
     data = home_data(cell)
     polar = np.deg2rad(35.0)
     centre = bowl.query(np.array([[0.0, 0.0, 1.0]])).point[0] - np.array([0.0, 0.0, bowl.radius])
-    normal = np.array([-np.sin(polar), 0.0, np.cos(polar)])  # a meridian point facing the arm (-x side)
+    normal = np.array([np.sin(polar), 0.0, np.cos(polar)])  # on the stage azimuth 0, which faces the arm
     point = centre + bowl.radius * normal
     tangent = np.array([0.0, 1.0, 0.0])  # hoop direction
     rel, target = _place_roller(cell, data, point, normal, tangent, tilt)
@@ -116,7 +116,7 @@ def test_deliberate_arm_platform_collision_is_reported():
     data = home_data(cell)
     # Put the roller 5 mm into the platform plate's rim, outside the plate mandrel.
     plate_top = np.asarray(rss6.REFERENCE.home)[2, 3] + 0.025
-    target = np.linalg.inv(cell.chain.arm_base) @ cell.chain.platform_base @ transform((-0.115, 0.0, plate_top - 0.005),
+    target = np.linalg.inv(cell.chain.arm_base) @ cell.chain.platform_base @ transform((0.0, 0.115, plate_top - 0.005),
                                                                                       (0.0, 180.0, 0.0))
     chosen = arm.solve(target[None], arm.HOME, tool=cell.chain.tool)
     assert chosen.valid[0]
