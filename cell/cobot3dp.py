@@ -422,6 +422,25 @@ def axle_directions(phi: np.ndarray) -> np.ndarray:
             + np.sin(phi)[..., None] * WHEEL_FRAMES[None, :, :, 1])
 
 
+def steering_axis(phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The sphere axis three steering angles admit, and how far they are from admitting one.
+
+    Wheel i blocks any rotation with a surface velocity along its axle a_i: ω · (n_i × a_i) = 0. The
+    axis is the direction normal to all three c_i = n_i × a_i (the intersection of the planes of the
+    paper's Section 3); the third wheel must agree, else the sphere cannot turn without slipping.
+
+    Args:
+        phi: (N, 3) steering angles [rad].
+
+    Returns:
+        (N, 3) unit axes (sign arbitrary) and (N,) the smallest singular value of the rows c_i: 0 when
+        the wheels agree, about the sine of their disagreement otherwise.
+    """
+    c = np.cross(WHEEL_CONTACTS[None], axle_directions(phi))
+    _, sv, vt = np.linalg.svd(c)
+    return vt[:, -1, :], sv[:, -1]
+
+
 def rolling_speeds(omega: np.ndarray, radius: float) -> np.ndarray:
     """Surface speed of the sphere at each contact, |ω × r_i| with r_i = radius · n_i (paper Eq. 7).
 

@@ -465,7 +465,8 @@ class SimLog:
         phi_cmd: (T, 3) steering commands [rad].
         phi: (T, 3) steering angles [rad].
         k: (T, 3) commanded sphere axis (NaN before the first push).
-        axis_error: (T,) angle between the sphere's angular velocity and ±k [rad] (NaN when still).
+        axis_error: (T,) angle between the sphere's angular velocity and the axis the wheels' actual
+            steering admits (`cobot3dp.steering_axis`) [rad] (NaN when still).
         slip: (T,) largest wheel slip [m/s].
         slip_ratio: (T,) `slip` over the sphere's equator speed |ω| R (NaN when still).
         normal_force: (T, 3) wheel contact normal forces [N].
@@ -495,22 +496,33 @@ STILL = 1e-2
 #: After a push's force is up, the steering and the sphere are given this long to settle [s].
 SETTLE_TIME = 0.05
 
-#: Steering within this of its command counts as settled [rad].
-SETTLED = np.radians(0.5)
+#: Wheels whose `steering_axis` residual is below this agree on one axis (about 0.3°).
+AGREE = 5e-3
 
 
-def steady(log: SimLog, script: Sequence[Push]) -> np.ndarray:
-    """(T,) True where the force is on a push's plateau, `SETTLE_TIME` after its ramp, and the steering
-    is within `SETTLED` of its command: where the sphere has one axis and the no-slip claim applies.
-
-    At the start of a push the wheels swing to the new direction while the force ramps up; the sphere
-    is not at rest meanwhile, so the wheels briefly disagree and slip. That transient is excluded here.
-    """
+def plateau(log: SimLog, script: Sequence[Push]) -> np.ndarray:
+    """(T,) True where the force is on a push's plateau, `SETTLE_TIME` after its ramp is up."""
     on = np.zeros(len(log.t), dtype=bool)
     for p in script:
         on |= (log.t >= p.start + p.ramp + SETTLE_TIME) & (log.t <= p.end - p.ramp)
-    lag = np.abs(np.mod(log.phi - log.phi_cmd + np.pi, 2 * np.pi) - np.pi).max(axis=1)
-    return on & (lag < SETTLED)
+    return on
+
+
+def steady(log: SimLog, script: Sequence[Push]) -> np.ndarray:
+    """(T,) True on a push's `plateau` where the three wheels have agreed on one axis (residual below
+    `AGREE`) for the last `SETTLE_TIME`.
+
+    When the wheels swing to a new direction (a new push, the wall engaging) the sphere is not at rest:
+    they briefly disagree, slip, and the motion takes a few tens of ms to settle on the new axis. Where
+    one wheel's contact normal passes near the axis, that wheel swings fast and lags. The no-slip claim
+    is for the rest.
+    """
+    agree = kin.steering_axis(log.phi)[1] < AGREE
+    window = max(1, int(round(SETTLE_TIME / np.median(np.diff(log.t))))) if len(log.t) > 1 else 1
+    run = np.concatenate([[0], np.cumsum(agree)])
+    held = np.zeros_like(agree)
+    held[window - 1:] = (run[window:] - run[:-window]) == window
+    return plateau(log, script) & held
 
 
 def simulate(cobot: Cobot, script: Sequence[Push], duration: float, *, wall: Wall | None = None,
@@ -576,7 +588,8 @@ def _record(rows: dict[str, list], cobot: Cobot, data: mujoco.MjData, *, force: 
     rows["phi_cmd"].append(data.ctrl.copy())
     rows["phi"].append(data.qpos[cobot.steer_qpos].copy())
     rows["k"].append(k)
-    rows["axis_error"].append(np.arccos(min(1.0, abs(float(omega @ k)) / speed)) if moving else np.nan)
+    admitted = kin.steering_axis(data.qpos[cobot.steer_qpos][None])[0][0]
+    rows["axis_error"].append(np.arccos(min(1.0, abs(float(omega @ admitted)) / speed)) if moving else np.nan)
     equator = speed * cobot.sphere_radius
     rows["slip"].append(float(contacts.slip.max()))
     rows["slip_ratio"].append(float(contacts.slip.max()) / equator if moving else np.nan)
