@@ -6,6 +6,7 @@ import argparse
 import contextlib
 import csv
 import json
+import os
 import shutil
 import tempfile
 from collections.abc import Iterator, Sequence
@@ -101,6 +102,9 @@ def _atomic_dir(out: Path) -> Iterator[Path]:
         raise ConfigError(None, "--out", str(out), "a folder path (a file of that name exists)")
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    tmp.chmod(0o777 & ~umask)  # mkdtemp makes it private; the result folder should not be
     try:
         yield tmp
     except BaseException:
