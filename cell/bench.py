@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 #: Benchmark modules, each with `rows(repeats) -> list[Row]`.
 SUITES = (
     "cell.benchmarks.arm",
+    "cell.benchmarks.cobot3dp",
 )
 
 

@@ -423,25 +423,33 @@ def _push(start: float, end: float, direction: Sequence[float], newtons: float) 
     return Push(start, end, tuple(float(c) for c in newtons * d / np.linalg.norm(d)))
 
 
-#: The free-mode script: along the script's line direction, then four other directions, 6 N.
-FREE_SCRIPT = (
-    _push(0.0, 0.5, (1, 1, 1), 6.0),
-    _push(0.6, 1.1, (0, -1, 0), 6.0),
-    _push(1.2, 1.7, (-1, 0, -0.5), 6.0),
-    _push(1.8, 2.3, (0.3, 1, -1), 6.0),
-    _push(2.4, 2.9, (-1, -0.5, 1), 6.0),
-)
+def free_script(newtons: float = 6.0) -> tuple[Push, ...]:
+    """The free-mode operator: along the script's line direction (1, 1, 1), then four other directions."""
+    return (
+        _push(0.0, 0.5, (1, 1, 1), newtons),
+        _push(0.6, 1.1, (0, -1, 0), newtons),
+        _push(1.2, 1.7, (-1, 0, -0.5), newtons),
+        _push(1.8, 2.3, (0.3, 1, -1), newtons),
+        _push(2.4, 2.9, (-1, -0.5, 1), newtons),
+    )
+
+
+def wall_script(newtons: float = 6.0) -> tuple[Push, ...]:
+    """The wall-mode operator for `DEFAULT_WALL`: straight into the wall, then along it both ways while
+    pressing on it, then away from it."""
+    return (
+        _push(0.0, 0.9, (1, 0, 0), newtons),
+        _push(1.0, 1.6, (1, 1, 0), newtons),
+        _push(1.7, 2.3, (1, -1, 0.6), newtons),
+        _push(2.4, 2.8, (-1, 0.2, 0), newtons),
+    )
+
+
+FREE_SCRIPT = free_script()
+WALL_SCRIPT = wall_script()
 
 #: The wall for the wall-mode script: the plane x = 300 mm, free side x < 300 mm.
 DEFAULT_WALL = Wall(np.array([0.300, 0.0, 0.400]), np.array([-1.0, 0.0, 0.0]))
-
-#: The wall-mode script: push straight into the wall, then along it both ways while pressing, then pull away.
-WALL_SCRIPT = (
-    _push(0.0, 0.9, (1, 0, 0), 6.0),
-    _push(1.0, 1.6, (1, 1, 0), 6.0),
-    _push(1.7, 2.3, (1, -1, 0.6), 6.0),
-    _push(2.4, 2.8, (-1, 0.2, 0), 6.0),
-)
 
 
 def operator_force(script: Sequence[Push], t: float) -> np.ndarray:
@@ -572,7 +580,7 @@ def _record(rows: dict[str, list], cobot: Cobot, data: mujoco.MjData, *, force: 
             command: Command | None, wall: Wall | None) -> None:
     contacts = wheel_contacts(cobot, data)
     if np.any(contacts.normal_force <= 0):
-        lost = [i + 1 for i in np.flatnonzero(contacts.normal_force <= 0)]
+        lost = [int(i) + 1 for i in np.flatnonzero(contacts.normal_force <= 0)]
         raise PhysicsError(f"wheel(s) {lost} lost contact with the sphere at t = {data.time:.4f} s: the "
                            "preload springs are too weak for the operator force")
     omega = sphere_angular_velocity(cobot, data)

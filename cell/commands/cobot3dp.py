@@ -51,6 +51,10 @@ SIM_COLUMNS = ("t_s", "fx_N", "fy_N", "fz_N", "sensed_fx_N", "sensed_fy_N", "sen
                "normal1_N", "normal2_N", "normal3_N",
                "wall_distance_mm", "engaged")
 
+#: Largest operator force [N] of `sim`: 30 N runs pass their bounds; at 50 N the arm reaches the edge of
+#: its workspace at speed and a wheel lifts off the sphere.
+MAX_FORCE = 30.0
+
 #: Bounds the sim checks (exit code 1 when missed): wall penetration [m], free-mode direction error [rad].
 MAX_PENETRATION = 1e-3
 MAX_DIRECTION_ERROR = np.radians(2.0)
@@ -213,10 +217,9 @@ def _sim(args: argparse.Namespace) -> int:
 
     mode = args.mode
     force_n = float(_finite("--force-n", args.force_n))
-    if not 0 < force_n <= 50:
-        raise ConfigError(None, "--force-n", force_n, "a force in (0, 50] N (the wheels hold about 50 N)")
-    base = sim.FREE_SCRIPT if mode == "free" else sim.WALL_SCRIPT
-    script = tuple(sim.Push(p.start, p.end, tuple(c * force_n / 6.0 for c in p.force), p.ramp) for p in base)
+    if not 0 < force_n <= MAX_FORCE:
+        raise ConfigError(None, "--force-n", force_n, f"a force in (0, {MAX_FORCE:g}] N, the range tested")
+    script = (sim.free_script if mode == "free" else sim.wall_script)(force_n)
     length = max(p.end for p in script) + 0.1
     duration = length if args.duration_s is None else float(_finite("--duration-s", args.duration_s))
     if not 0 < duration <= 60:
@@ -281,7 +284,7 @@ def _nanmax(a: np.ndarray) -> float | None:
 def sim_summary(log: SimLog, mode: str, script: Sequence[Push], *, wall: Wall | None, duration: float,
                 dt: float) -> dict:
     """The figures of a run, with `valid` and `reason` against `MAX_PENETRATION` / `MAX_DIRECTION_ERROR`."""
-    from cell.cobot3dp_sim import steady
+    from cell.cobot3dp_sim import plateau, steady
 
     settled = steady(log, script)
     out: dict = {
@@ -297,11 +300,11 @@ def sim_summary(log: SimLog, mode: str, script: Sequence[Push], *, wall: Wall | 
     if wall is None:
         errors = []
         for p in script:
-            # The handle's displacement over the push, from when its force is up to when it fades.
-            i0, i1 = np.searchsorted(log.t, [p.start + p.ramp, p.end - p.ramp])
-            dx = log.x[min(i1, len(log.t) - 1)] - log.x[min(i0, len(log.t) - 1)]
-            f = np.asarray(p.force) / np.linalg.norm(p.force)
+            # The handle's displacement over the push's plateau.
+            x = log.x[plateau(log, (p,))]
+            dx = x[-1] - x[0] if len(x) > 1 else np.zeros(3)
             norm = np.linalg.norm(dx)
+            f = np.asarray(p.force) / np.linalg.norm(p.force)
             errors.append(float(np.arccos(np.clip(dx @ f / norm, -1, 1))) if norm > 1e-4 else None)
         out["push_direction_error_deg"] = [_deg(e) for e in errors]
         worst = max((e for e in errors if e is not None), default=None)

@@ -18,6 +18,7 @@
   <worldbody>
     <light pos="0 0 1.5" dir="0 0 -1" directional="true"/>
     <geom name="floor" size="0 0 0.05" type="plane" material="groundplane" contype="0" conaffinity="0"/>
-    <camera name="overview" pos="1.1 -1.0 0.9" xyaxes="0.67 0.74 0 -0.33 0.3 0.89"/>
+    <!-- Looks at (0.15, 0, 0.45) m, the middle of the arm's workspace. -->
+    <camera name="overview" pos="0.95 -0.85 0.8" xyaxes="0.728 0.685 0 -0.197 0.209 0.958"/>
   </worldbody>
 </mujoco>
