@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import csv
 import json
+import os
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from cell import cli
+from cell import ROOT, cli
 from cell.commands import cobot3dp as command
 
 
@@ -133,7 +136,7 @@ def test_sim_free_writes_a_log_and_is_byte_identical(tmp_path: Path) -> None:
     assert tuple(log) == command.SIM_COLUMNS
     np.testing.assert_allclose(np.diff(log["t_s"]), 0.005, atol=1e-12)
     summary = json.loads((runs[0] / "summary.json").read_text())
-    assert summary["valid"] and summary["push_direction_error_deg"][0] < 2
+    assert summary["valid"] and summary["push_direction_error_deg"][0] < 1
     assert np.isnan(log["wall_distance_mm"]).all()
 
 
@@ -145,15 +148,23 @@ def test_sim_wall_not_reached_is_not_valid(tmp_path: Path, capsys: pytest.Captur
     assert summary["max_penetration_mm"] == 0 and (out / "log.csv").exists()
 
 
-def test_sim_video_has_the_frames_asked_for(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_sim_video_has_the_frames_asked_for(tmp_path: Path) -> None:
     import imageio_ffmpeg
 
+    # A fresh interpreter: MuJoCo picks its GL backend when first imported, and other tests import it
+    # before `cell` can set MUJOCO_GL.
     out = tmp_path / "video"
-    code = _run("sim", "--mode", "free", "--out", str(out), "--duration-s", "0.2", "--video", "--fps", "20",
-                "--width", "160", "--height", "120")
-    if code == 2 and "rendering" in capsys.readouterr().err:
-        pytest.skip("no off-screen OpenGL here")
-    assert code == 0
+    code = ("import sys; from cell import cli; cli.COMMANDS = ('cell.commands.cobot3dp',); "
+            "sys.exit(cli.main(sys.argv[1:]))")
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")])
+    argv = ["cobot3dp", "sim", "--mode", "free", "--out", str(out), "--duration-s", "0.2", "--video",
+            "--fps", "20", "--width", "160", "--height", "120"]
+    proc = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, env=env,
+                          timeout=300, check=False)
+    if proc.returncode == 2 and "off-screen rendering failed" in proc.stderr:
+        pytest.skip(f"no off-screen OpenGL here: {proc.stderr.strip()}")
+    assert proc.returncode == 0, proc.stderr
     reader = imageio_ffmpeg.read_frames(str(out / "video.mp4"))
     meta = next(reader)
     frames = [np.frombuffer(f, np.uint8).reshape(120, 160, 3) for f in reader]

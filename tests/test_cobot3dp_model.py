@@ -206,6 +206,16 @@ def test_wall_is_not_entered(wall_run: sim.SimLog) -> None:
     assert -wall_run.wall_distance.min() < PENETRATION_BOUND
 
 
+def test_tilted_wall_is_not_entered_and_slid_along() -> None:
+    wall = sim.Wall(np.array([0.29, 0.0, 0.4]), np.array([-1.0, 0.2, -0.3]))
+    log = sim.simulate(sim.load(wall=wall), sim.WALL_SCRIPT, 2.4, wall=wall, log_every=10)
+    assert log.engaged.any() and -log.wall_distance.min() < PENETRATION_BOUND
+    slide = log.x[log.engaged] - log.x[log.engaged][0]
+    along = slide - np.outer(slide @ wall.normal, wall.normal)
+    assert np.linalg.norm(along, axis=1).max() > 0.05  # slid more than 50 mm over the wall
+    assert np.abs(slide @ wall.normal).max() < PENETRATION_BOUND
+
+
 def test_pushing_into_the_wall_stops_the_handle_at_it(wall_run: sim.SimLog) -> None:
     push = sim.WALL_SCRIPT[0]  # straight into the wall, 6 N
     late = (wall_run.t > push.end - 0.2) & (wall_run.t < push.end - push.ramp)

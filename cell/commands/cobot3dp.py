@@ -57,7 +57,7 @@ MAX_FORCE = 30.0
 
 #: Bounds the sim checks (exit code 1 when missed): wall penetration [m], free-mode direction error [rad].
 MAX_PENETRATION = 1e-3
-MAX_DIRECTION_ERROR = np.radians(2.0)
+MAX_DIRECTION_ERROR = np.radians(1.0)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
