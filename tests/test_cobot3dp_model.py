@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pytest
@@ -250,7 +252,9 @@ def test_simulation_is_deterministic(cobot: sim.Cobot) -> None:
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
 
 
-def test_non_finite_operator_force_raises_physics_error(cobot: sim.Cobot) -> None:
+def test_non_finite_operator_force_raises_physics_error(cobot: sim.Cobot, tmp_path: Path,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warning to MUJOCO_LOG.TXT in the working folder
     with pytest.raises(PhysicsError, match="mjWARN_BADQACC|not finite"):
         sim.simulate(cobot, (sim.Push(0.0, 1.0, (np.nan, 0.0, 0.0)),), 0.1)
 
