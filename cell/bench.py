@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 SUITES = (
     "cell.benchmarks.arm",
     "cell.benchmarks.platform",
+    "cell.benchmarks.cobot3dp",
 )
 
 

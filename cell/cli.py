@@ -14,6 +14,7 @@ COMMANDS = (
     "cell.commands.arm",
     "cell.commands.platform",
     "cell.commands.bench",
+    "cell.commands.cobot3dp",
 )
 
 
