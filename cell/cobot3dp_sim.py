@@ -12,24 +12,17 @@ nowhere else. The operator supplies all the motion.
 
 from __future__ import annotations
 
-import ctypes.util
 import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
 
-# MuJoCo picks its off-screen GL backend on first import: EGL (Mesa runs it on the CPU), else OSMesa.
-if "MUJOCO_GL" not in os.environ:
-    _has_egl = ctypes.util.find_library("EGL") is not None
-    os.environ["MUJOCO_GL"] = "egl" if _has_egl or not ctypes.util.find_library("OSMesa") else "osmesa"
+import mujoco
+import numpy as np
 
-from collections.abc import Callable, Sequence  # noqa: E402
-from dataclasses import dataclass, field  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-
-from cell import MODELS  # noqa: E402
-from cell import cobot3dp as kin  # noqa: E402
-from cell.errors import ConfigError, ModelError, PhysicsError, RenderError  # noqa: E402
+from cell import MODELS
+from cell import cobot3dp as kin
+from cell.errors import ConfigError, ModelError, PhysicsError, RenderError
 
 #: The scene with the cobot, a floor and a camera.
 SCENE = MODELS / "cobot3dp" / "scene.xml"

@@ -1,17 +1,14 @@
-"""Shared fixtures: seeded generators and MuJoCo warning checks."""
+"""Shared fixtures. `cell` is imported before anything imports MuJoCo, so its MUJOCO_GL default (EGL, else
+OSMesa) is the backend MuJoCo picks for the rendering tests."""
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 import pytest
+
+import cell  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
 
 
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20161)
-
-
-def warning_counts(data: mujoco.MjData) -> dict[str, int]:
-    """Non-zero MuJoCo warning counters by name."""
-    return {mujoco.mjtWarning(i).name: int(w.number) for i, w in enumerate(data.warning) if w.number}

@@ -9,7 +9,7 @@ from scipy.spatial.transform import Rotation
 
 from cell import MODELS, arm
 from cell.arm import IKReason
-from tests.conftest import warning_counts
+from cell.checks import warnings as warning_counts
 
 ARM_XML = MODELS / "denso_vp6242" / "vp6242.xml"
 SCENE_XML = MODELS / "denso_vp6242" / "scene.xml"

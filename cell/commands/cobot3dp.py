@@ -3,13 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import csv
 import json
-import os
-import shutil
-import tempfile
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -17,6 +13,7 @@ import numpy as np
 
 from cell import cobot3dp as kin
 from cell.errors import ConfigError
+from cell.output import atomic_dir
 
 if TYPE_CHECKING:
     from cell.cobot3dp_sim import Push, SimLog, Wall
@@ -99,29 +96,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     sim.set_defaults(func=_sim)
 
 
-@contextlib.contextmanager
-def _atomic_dir(out: Path) -> Iterator[Path]:
-    """A temporary sibling of `out` that replaces it when the block succeeds and vanishes when it fails."""
-    if out.exists() and not out.is_dir():
-        raise ConfigError(None, "--out", str(out), "a folder path (a file of that name exists)")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    tmp.chmod(0o777 & ~umask)  # mkdtemp makes it private; the result folder should not be
-    try:
-        yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    old = out.with_name(f".{out.name}.old")
-    if out.exists():
-        shutil.rmtree(old, ignore_errors=True)
-        out.rename(old)
-    tmp.rename(out)
-    shutil.rmtree(old, ignore_errors=True)
-
-
 def _finite(key: str, values: Sequence[float], allowed: str = "finite numbers") -> np.ndarray:
     a = np.asarray(values, dtype=float)
     if not np.all(np.isfinite(a)):
@@ -198,7 +172,7 @@ def _line(args: argparse.Namespace) -> int:
         "fk_ik_max_error_mm": float(np.abs(kin.fk(run.theta, params) - run.x).max() * 1e3),
         "range": {c: [float(table[c].min()), float(table[c].max())] for c in LINE_COLUMNS[1:]},
     }
-    with _atomic_dir(args.out) as tmp:
+    with atomic_dir(args.out) as tmp:
         _write_csv(tmp / "line.csv", LINE_COLUMNS, table)
         title = (f"line ({', '.join(f'{v:g}' for v in summary['start_mm'])}) mm"
                  f" + s ({', '.join(f'{v:g}' for v in direction)})")
@@ -235,7 +209,7 @@ def _sim(args: argparse.Namespace) -> int:
     if args.video:
         if not (np.isfinite(args.fps) and 1 <= args.fps <= 120):
             raise ConfigError(None, "--fps", args.fps, "a frame rate in [1, 120]")
-    with _atomic_dir(args.out) as tmp:
+    with atomic_dir(args.out) as tmp:
         if args.video:
             frame_every = max(1, int(round(1.0 / (args.fps * dt))))
             with sim.Recorder(cobot, tmp / "video.mp4", args.fps, args.width, args.height) as rec:
