@@ -65,7 +65,7 @@ class Chain:
     def mandrel_world(self, top: np.ndarray, stage: np.ndarray) -> np.ndarray:
         """Mandrel frame in the world, (N, 4, 4), from top poses (N, 4, 4) and stage angles (N,) [rad]."""
         spin = np.tile(np.eye(4), (len(stage), 1, 1))
-        spin[:, :3, :3] = Rotation.from_euler("z", stage).as_matrix()
+        spin[:, :3, :3] = Rotation.from_euler("z", np.asarray(stage, dtype=float)[:, None]).as_matrix()
         return self.platform_base @ top @ self.top_to_stage @ spin @ self.stage_to_mandrel
 
 
