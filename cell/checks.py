@@ -96,6 +96,24 @@ def chain_residual(model: mujoco.MjModel, data: mujoco.MjData) -> float:
     return float(np.abs(data.efc_pos[:n][rows][connect]).max()) if connect.any() else 0.0
 
 
+def connect_sites(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """The site pairs of every site-based `connect` equality, (n,) ids each: the closed chains' joints."""
+    rows = np.flatnonzero((model.eq_type == mujoco.mjtEq.mjEQ_CONNECT) & (model.eq_objtype == mujoco.mjtObj.mjOBJ_SITE))
+    return model.eq_obj1id[rows].copy(), model.eq_obj2id[rows].copy()
+
+
+def chain_gap(data: mujoco.MjData, sites: tuple[np.ndarray, np.ndarray]) -> float:
+    """Largest distance between the two sites of a connect [m], after `mj_kinematics`.
+
+    The same quantity as `chain_residual`'s efc rows (a connect's three rows are this gap's components),
+    computed from the sites directly, which is what a per-step check can afford.
+    """
+    a, b = sites
+    if len(a) == 0:
+        return 0.0
+    return float(np.sqrt(((data.site_xpos[a] - data.site_xpos[b]) ** 2).sum(axis=1).max()))
+
+
 def warnings(data: mujoco.MjData) -> dict[str, int]:
     """Non-zero MuJoCo warning counters by name (mjtWarning)."""
     return {mujoco.mjtWarning(i).name: int(w.number) for i, w in enumerate(data.warning) if w.number}
@@ -116,3 +134,29 @@ def step(model: mujoco.MjModel, data: mujoco.MjData, mandrel: Any, tool_rel: np.
     """Every check on the current state, with the tool and target poses in the mandrel frame, (4, 4)."""
     geo = geometric(mandrel, tool_rel[None], target_rel[None])
     return StepReport(geo, collisions(model, data), chain_residual(model, data), warnings(data))
+
+
+def static_collisions(cell: Any, q: np.ndarray, top: np.ndarray, every: int = 1) -> list[tuple[int, str, str, float]]:
+    """Collisions of the cell placed (not simulated) at joint states, for planning before a run.
+
+    Args:
+        cell: A `cell.workcell.Workcell`.
+        q: Joint states, (M, 13) [rad] (arm, cranks, stage).
+        top: Platform top poses that close the chains at those cranks, (M, 4, 4).
+        every: Check every n-th state only.
+
+    Returns:
+        (state index, geom1, geom2, distance [m]) per contact.
+    """
+    from cell import platform as rss6
+
+    model = cell.model
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    out = []
+    for i in range(0, len(q), every):
+        data.qpos[cell.arm_qpos] = q[i, :6]
+        data.qpos[cell.stage_qpos] = q[i, 12]
+        rss6.set_configuration(model, data, top[i], cell.config.geometry, theta=q[i, 6:12], prefix="platform/")
+        out.extend((i, a, b, d) for a, b, d in collisions(model, data))
+    return out

@@ -9,9 +9,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
 
 from cell import arm
+from cell import platform as rss6
 from cell.decompose import Chain, Course, CourseMotion, Settings, arm_track, decompose_course, interpolate_poses
 from cell.decompose import platform_track as _platform_track
 from cell.timing import TimingStatus, parametrize
@@ -176,7 +176,7 @@ def build(courses: list[Course], chain: Chain, settings: Settings,
                                 program.transit_points, settings)
         pieces.append((back, np.zeros(len(back)), None, -1))
 
-    ts, qs, qds, rels, layup, course_ids = [], [], [], [], [], []
+    ts, qs, qds, layup, course_ids = [], [], [], [], []
     t0, timing_ok = 0.0, True
     for q, arc, rel, cid in pieces:
         timed = parametrize(q, arc, lim.vmax, lim.amax, speed=program.speed, dt=program.control_dt)
@@ -190,31 +190,43 @@ def build(courses: list[Course], chain: Chain, settings: Settings,
         qs.append(timed.q[start:])
         qds.append(timed.qd[start:])
         k = len(timed.t) - start
-        if rel is None:
-            rels.append(np.tile(np.eye(4), (k, 1, 1)))
-            layup.append(np.zeros(k, dtype=bool))
-        else:
-            rels.append(_interpolate_rel(rel, timed.index[start:]))
-            layup.append(np.ones(k, dtype=bool))
+        layup.append(np.full(k, rel is not None))
         course_ids.append(np.full(k, cid))
     if not ts:
         empty = np.zeros((0, 13))
         return Program(np.zeros(0), empty, empty, np.zeros((0, 4, 4)), np.zeros(0, bool), np.zeros(0, int),
                        tuple(motions), tuple(failures), timing_ok)
-    return Program(t=np.concatenate(ts), q=np.vstack(qs), qd=np.vstack(qds), rel=np.concatenate(rels),
+    q = np.vstack(qs)
+    return Program(t=np.concatenate(ts), q=q, qd=np.vstack(qds), rel=planned_rel(q, chain, settings),
                    layup=np.concatenate(layup), course=np.concatenate(course_ids), motions=tuple(motions),
                    failures=tuple(failures), timing_ok=timing_ok)
 
 
-def _interpolate_rel(rel: np.ndarray, index: np.ndarray) -> np.ndarray:
-    """Tool-in-mandrel poses at fractional waypoint indices: linear positions, slerped rotations."""
-    m = len(rel)
-    idx = np.arange(m, dtype=float)
-    out = np.tile(np.eye(4), (len(index), 1, 1))
-    for k in range(3):
-        out[:, k, 3] = np.interp(index, idx, rel[:, k, 3])
-    if m == 1:
-        out[:, :3, :3] = rel[0, :3, :3]
+def planned_rel(q: np.ndarray, chain: Chain, settings: Settings) -> np.ndarray:
+    """The tool-in-mandrel pose the planned joints give, (K, 4, 4), through the same chain as the model.
+
+    At the waypoints it is the path itself (the IK is exact); between them it is the motion the joint
+    splines command, e.g. an exact circle while the stage turns under a still roller, where interpolating
+    the path's points would cut the chord.
+    """
+    tool = chain.arm_base @ arm.fk(q[:, :6], tool=chain.tool)
+    still = np.all(np.abs(q[:, 6:12] - q[:1, 6:12]) < 1e-12)
+    if still:
+        top0 = rss6.fk(q[:1, 6:12], T0=np.asarray(settings.geometry.home)[None], geometry=settings.geometry).pose
+        top = np.repeat(top0, len(q), axis=0)
     else:
-        out[:, :3, :3] = Slerp(idx, Rotation.from_matrix(rel[:, :3, :3]))(np.clip(index, 0, m - 1)).as_matrix()
+        top = _platform_fk_along(q[:, 6:12], settings)
+    return np.linalg.inv(chain.mandrel_world(top, q[:, 12])) @ tool
+
+
+def _platform_fk_along(theta: np.ndarray, settings: Settings) -> np.ndarray:
+    """Platform poses along a crank trajectory, each solve started from the previous pose."""
+    g = settings.geometry
+    out = np.empty((len(theta), 4, 4))
+    guess = np.asarray(g.home)[None]
+    for start in range(0, len(theta), 256):
+        block = theta[start : start + 256]
+        sol = rss6.fk(block, T0=np.repeat(guess, len(block), axis=0), geometry=g)
+        out[start : start + len(block)] = sol.pose
+        guess = sol.pose[-1:]
     return out

@@ -105,8 +105,18 @@ def run(cell: Workcell, program: Program, settings: SimSettings | None = None,
     q_cmd = np.vstack([program.q, np.repeat(program.q[-1:], settle, axis=0)])
     qd_cmd = np.vstack([program.qd, np.zeros((settle, 13))])
     # Velocity feed-forward through the servo target: kp (q* + kv/kp q̇* − q) − kv q̇ = kp (q* − q) + kv (q̇* − q̇).
-    lead = model.actuator_biasprm[cell.actuators, 2] / model.actuator_biasprm[cell.actuators, 1]
-    ctrl = q_cmd + lead * qd_cmd
+    # The target of the interval ending at t_k is held through it (zero-order hold): holding q*(t_k) would
+    # put the servo dt/2 ahead on average, so it holds the interval's mid-point q*(t_k - dt/2) instead.
+    # The feed-forward also covers the joints' own viscous damping, which the controller knows (a motor's
+    # viscous friction is identified at commissioning): (kv + b) q̇* / kp.
+    kp = -model.actuator_biasprm[cell.actuators, 1]
+    kv = -model.actuator_biasprm[cell.actuators, 2]
+    damping = model.dof_damping[model.jnt_dofadr[model.actuator_trnid[cell.actuators, 0]]]
+    # The target is held through each control period (zero-order hold), and MuJoCo applies a step's ctrl
+    # from the step's start: over a period's nsub steps the servo sees it on average (dt + h)/2 early, so
+    # the held target is the program's state that much before the period's end.
+    hold = 0.5 * (dt + model.opt.timestep)
+    ctrl = q_cmd + ((kv + damping) / kp - hold) * qd_cmd
 
     reset_home(cell, data, program.q[0])
     act, qadr = cell.actuators, cell.joint_qpos
@@ -118,19 +128,27 @@ def run(cell: Workcell, program: Program, settings: SimSettings | None = None,
     t_sim = np.arange(k_total) * dt
     wall0 = time.perf_counter()
     report_every = max(1, k_total // 100)
-    for k in range(k_total):
+    # Row 0 is the initial state; row k the state at t_k = k dt, reached by servoing during the interval
+    # before it towards the program's state at t_k. State and target in a row are of the same instant.
+    sites = checks.connect_sites(model)
+    log_q[0], log_s[0], residual[0] = data.qpos[qadr], data.sensordata, checks.chain_gap(data, sites)
+    for k in range(1, k_total):
         data.ctrl[act] = ctrl[k]
         mujoco.mj_step(model, data, nsub)
+        # mj_step evaluates sensors before it integrates, so they describe the state one step back;
+        # recomputing the (position-stage) frame sensors makes them agree with qpos at t_k.
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_sensorPos(model, data)
         log_q[k] = data.qpos[qadr]
         log_s[k] = data.sensordata
-        residual[k] = checks.chain_residual(model, data)
+        residual[k] = checks.chain_gap(data, sites)
         if data.ncon:
             for g1, g2, dist in checks.collisions(model, data):
                 entry = seen.setdefault((g1, g2), [data.time, dist])
                 entry[1] = min(entry[1], dist)
         # Warning counters persist, so reading them every few steps still catches every fault.
         if k % 16 == 0 or k == k_total - 1 or residual[k] > settings.max_chain_residual:
-            _check_faults(data, residual[k], settings, k * dt + dt)
+            _check_faults(data, residual[k], settings, k * dt)
         if progress is not None and k % report_every == 0:
             progress(k / k_total)
     wall = time.perf_counter() - wall0
@@ -139,14 +157,14 @@ def run(cell: Workcell, program: Program, settings: SimSettings | None = None,
     pad = np.zeros(settle, dtype=bool)
     target_rel = np.concatenate([program.rel, np.repeat(program.rel[-1:], settle, axis=0)])
     return RunLog(
-        t=t_sim + dt, q_target=q_cmd, q_actual=log_q,
+        t=t_sim, q_target=q_cmd, q_actual=log_q,
         tool_pos=log_s[:, sens["tool_pos"]], tool_quat=log_s[:, sens["tool_quat"]],
         mandrel_pos=log_s[:, sens["mandrel_pos"]], mandrel_quat=log_s[:, sens["mandrel_quat"]],
         rel_pos=log_s[:, sens["tool_in_mandrel_pos"]], rel_quat=log_s[:, sens["tool_in_mandrel_quat"]],
         target_rel=target_rel, layup=np.concatenate([program.layup, pad]),
         course=np.concatenate([program.course, np.full(settle, -1)]), chain_residual=residual,
         collisions=tuple((a, b, float(v[0]), float(v[1])) for (a, b), v in seen.items()),
-        warnings=checks.warnings(data), wall_time=wall, steps=k_total * nsub)
+        warnings=checks.warnings(data), wall_time=wall, steps=(k_total - 1) * nsub)
 
 
 def _check_faults(data: mujoco.MjData, residual: float, settings: SimSettings, t: float) -> None:
