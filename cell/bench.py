@@ -13,6 +13,7 @@ SUITES = (
     "cell.benchmarks.arm",
     "cell.benchmarks.platform",
     "cell.benchmarks.cobot3dp",
+    "cell.benchmarks.workspace",
 )
 
 

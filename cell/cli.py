@@ -15,6 +15,7 @@ COMMANDS = (
     "cell.commands.platform",
     "cell.commands.bench",
     "cell.commands.cobot3dp",
+    "cell.commands.workspace",
 )
 
 
