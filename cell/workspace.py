@@ -180,9 +180,10 @@ def contains(
     P = _as_points(points)
     out = np.ones(len(P), dtype=bool)
     for R in as_rotations(rotations):
-        for i in range(0, len(P), _BLOCK):
-            block = slice(i, i + _BLOCK)
-            out[block] &= rss6.ik(poses(P[block], R), geometry).pose_valid
+        alive = np.flatnonzero(out)  # a point out for one orientation is out of the intersection
+        for i in range(0, len(alive), _BLOCK):
+            idx = alive[i : i + _BLOCK]
+            out[idx] = rss6.ik(poses(P[idx], R), geometry).pose_valid
     return out
 
 
@@ -590,6 +591,24 @@ def volume(
             break
         pad *= 2
     return Volume(surface=surf, mesh_volume=surf.volume, grid=grid, orientations=len(R))
+
+
+def maximum_workspace(
+    lower: np.ndarray,
+    upper: np.ndarray,
+    geometry: rss6.Geometry = rss6.REFERENCE,
+    *,
+    n: int = 3,
+    subdivisions: int = 4,
+    spacing: float = 1e-3,
+) -> Volume:
+    """The paper's maximum workspace: the intersection of the constant-orientation workspaces over the
+    Euler box [lower, upper] (fixed-axis roll, pitch, yaw [rad], (3,) each), sampled on its n × n × n grid.
+
+    Orientations between the samples are not checked, so this is an upper bound of the intersection over
+    the whole box; compare n = 2 (the corners) with larger n to see whether the corners bind.
+    """
+    return volume(rotations_rpy(euler_box(lower, upper, n)), geometry, subdivisions=subdivisions, spacing=spacing)
 
 
 def euler_box(lower: np.ndarray, upper: np.ndarray, n: int = 3) -> np.ndarray:

@@ -20,6 +20,8 @@ SECTION_PLANES = ("xy", "xz", "yz")
 MAP_PLANE = "xz"
 #: Crossing-test lines in the singularity map: home to this many boundary samples.
 CROSSING_LINES = 72
+#: Samples of the Monte-Carlo volume check.
+MONTE_CARLO_SAMPLES = 1_000_000
 
 _MM = 1e3
 _MM3_PER_M3 = 1e9
@@ -131,9 +133,11 @@ def compute(criteria: ws.Criteria, *, tilt: float, spacing: float, subdivisions:
     home = ws.volume(None, g, subdivisions=subdivisions, spacing=spacing)
     coarse = ws.surface(None, g, subdivisions=subdivisions - 1)
     lower, upper = ws.bounding_box(home.surface, 2 * spacing)
-    mc, mc_err = ws.monte_carlo_volume(None, lower, upper, 400_000, g, seed=0)
+    mc, mc_err = ws.monte_carlo_volume(None, lower, upper, MONTE_CARLO_SAMPLES, g, seed=0)
     box_rpy = ws.euler_box(np.full(3, -tilt), np.full(3, tilt), 3)
     box = ws.volume(ws.rotations_rpy(box_rpy), g, subdivisions=subdivisions - 1, spacing=spacing)
+    corners = ws.maximum_workspace(np.full(3, -tilt), np.full(3, tilt), g, n=2, subdivisions=subdivisions - 1,
+                                   spacing=spacing)
     sweep_rpy = ws.axis_sweeps(limits.rotation, 3)
     sweeps = ws.volume(ws.rotations_rpy(sweep_rpy), g, subdivisions=subdivisions - 1, spacing=spacing)
     sections = {name: ws.section(None, name, g) for name in SECTION_PLANES}
@@ -156,10 +160,11 @@ def compute(criteria: ws.Criteria, *, tilt: float, spacing: float, subdivisions:
             "mesh_volume_extrapolated_mm3": extrapolated * _MM3_PER_M3,
             "monte_carlo_volume_mm3": mc * _MM3_PER_M3,
             "monte_carlo_stderr_mm3": mc_err * _MM3_PER_M3,
-            "monte_carlo_samples": 400_000,
+            "monte_carlo_samples": MONTE_CARLO_SAMPLES,
         },
         "maximum_workspace": {
             "euler_box": {"half_width_deg": float(np.rad2deg(tilt)), "samples": len(box_rpy), **_volume_dict(box)},
+            "euler_box_corners": {"half_width_deg": float(np.rad2deg(tilt)), "samples": 8, **_volume_dict(corners)},
             "table2_axis_sweeps": {"samples": len(sweep_rpy), **_volume_dict(sweeps)},
         },
         "sections_area_mm2": {name: s.area * _MM**2 for name, s in sections.items()},
