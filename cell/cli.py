@@ -13,6 +13,7 @@ from cell.errors import CellError
 COMMANDS = (
     "cell.commands.arm",
     "cell.commands.bench",
+    "cell.commands.plan",
 )
 
 

@@ -152,8 +152,9 @@ class ToolPath:
                 "min_steering_radius": float(self.min_steering_radius)}
 
     # -- files ---------------------------------------------------------------------------------------------
-    _COLUMNS = ("course", "ply", "motion", "x_m", "y_m", "z_m", "e1_x", "e1_y", "e1_z", "e2_x", "e2_y", "e2_z",
-                "e3_x", "e3_y", "e3_z", "arc_length_m", "stage_angle_rad", "nominal_x", "nominal_y", "nominal_z")
+    _COLUMNS = ("course", "ply", "motion", "x_m", "y_m", "z_m", "e1_x", "e1_y", "e1_z", "e2_x", "e2_y",
+                "e2_z", "e3_x", "e3_y", "e3_z", "arc_length_m", "stage_angle_rad", "nominal_x", "nominal_y",
+                "nominal_z")
 
     def save(self, path: str | Path) -> Path:
         """Write the program to ``.csv`` (one row per point, metadata in a JSON comment line) or ``.npz``."""
@@ -292,21 +293,24 @@ def layup_from_table(table: dict, file: str) -> Layup:
         if not ok:
             raise ConfigError(file, f"layup.{key}", value, f"a {kind}")
         if kind == "number":
-            value = float(value) * scale
+            kwargs[name] = float(value) * scale
         elif kind == "array of numbers":
-            value = tuple(float(v) * scale for v in value)
-        kwargs[name] = value
+            kwargs[name] = tuple(float(v) * scale for v in value)
+        else:
+            kwargs[name] = value
     try:
         return Layup(**kwargs)
     except ConfigError as exc:
         key = next((k for k, (n, _, _) in LAYUP_KEYS.items() if n == exc.key), exc.key)
-        raise ConfigError(file, f"layup.{key}", table.get(key), exc.allowed + " (after conversion to SI)") from exc
+        raise ConfigError(file, f"layup.{key}", table.get(key),
+                          exc.allowed + " (after conversion to SI)") from exc
 
 
 # ---------------------------------------------------------------------------------------------------------
 # Surface-plane intersection (paper Eqs. 26-27)
 # ---------------------------------------------------------------------------------------------------------
-def cutting_plane(major_axis: np.ndarray, projection: np.ndarray, point: np.ndarray) -> tuple[np.ndarray, float]:
+def cutting_plane(major_axis: np.ndarray, projection: np.ndarray,
+                  point: np.ndarray) -> tuple[np.ndarray, float]:
     """The reference plane a x + b y + c z + d = 0 of paper Eq. 26.
 
     Args:
@@ -395,19 +399,20 @@ def _allowed_mask(mandrel: Mandrel, patches: tuple[int, ...]) -> np.ndarray:
     return mask
 
 
-def _valid_target(mandrel: Mandrel, target: np.ndarray, allowed: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Project targets on the surface; valid where the projection is along the normal (not clamped at an
-    edge) onto an allowed patch."""
-    q = mandrel.query(target, signed=False)
+def _valid_target(mandrel: Mandrel, target: np.ndarray, allowed: np.ndarray,
+                  patches: tuple[int, ...]) -> tuple[np.ndarray, ...]:
+    """Project targets onto the allowed patches; valid where the projection is along the normal, i.e. not
+    clamped at the boundary of the allowed region (a concave crease into another patch is no stop)."""
+    q = mandrel.query(target, signed=False, patches=patches)
     r = target - q.point
     rn = np.einsum("ij,ij->i", r, q.normal)
     tangential = np.linalg.norm(r - rn[:, None] * q.normal, axis=1)
-    ok = allowed[q.patch] & (tangential <= 1e-9 + 0.5 * np.abs(rn))
+    ok = allowed[q.patch] & (tangential <= 1e-12 + 0.5 * np.abs(rn))
     return ok, q.point, q.normal
 
 
 def walk(mandrel: Mandrel, start: np.ndarray, direction: np.ndarray, length: float | np.ndarray,
-         patches: tuple[int, ...], step: float) -> Walk:
+         patches: tuple[int, ...], *, step: float) -> Walk:
     """March along the surface from ``start`` in ``direction`` within the plane they span with the normal.
 
     The plane through each start point containing ``direction`` and the surface normal is kept fixed, so
@@ -425,7 +430,7 @@ def walk(mandrel: Mandrel, start: np.ndarray, direction: np.ndarray, length: flo
     """
     allowed = _allowed_mask(mandrel, patches)
     q = np.array(start, float)
-    n0 = mandrel.query(q, signed=False).normal
+    n0 = mandrel.query(q, signed=False, patches=patches).normal
     plane_n = np.cross(n0, direction)
     plane_n /= np.maximum(np.linalg.norm(plane_n, axis=1, keepdims=True), 1e-300)
     t = np.cross(plane_n, n0)
@@ -433,6 +438,14 @@ def walk(mandrel: Mandrel, start: np.ndarray, direction: np.ndarray, length: flo
     t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-300)
     total = np.broadcast_to(np.asarray(length, float), (len(q),)).copy()
     travelled = np.zeros(len(q))
+    normal = n0.copy()
+
+    def arc(a: np.ndarray, b: np.ndarray, na: np.ndarray, nb: np.ndarray) -> np.ndarray:
+        # A chord lengthened to the arc of a circle turning the normal by the same angle.
+        half = 0.5 * np.arccos(np.clip(np.einsum("ij,ij->i", na, nb), -1, 1))
+        stretch = np.where(half > 1e-12, half / np.maximum(np.sin(half), 1e-300), 1.0)
+        return np.linalg.norm(b - a, axis=1) * stretch
+
     active = total > 0
     complete = ~active
     for _ in range(100_000):
@@ -441,29 +454,29 @@ def walk(mandrel: Mandrel, start: np.ndarray, direction: np.ndarray, length: flo
         i = np.flatnonzero(active)
         h = np.minimum(step, total[i] - travelled[i])
         target = q[i] + h[:, None] * t[i]
-        ok, cp, nn = _valid_target(mandrel, target, allowed)
+        ok, cp, nn = _valid_target(mandrel, target, allowed, patches)
         for _ in range(2):  # back onto the cutting plane, then onto the surface again
             cp = cp - np.einsum("ij,ij->i", cp - q[i], plane_n[i])[:, None] * plane_n[i]
-            qq = mandrel.query(cp, signed=False)
+            qq = mandrel.query(cp, signed=False, patches=patches)
             cp, nn = qq.point, qq.normal
         # A step that gets nowhere (projected back at a concave corner) ends the walk too.
         ok &= np.linalg.norm(cp - q[i], axis=1) >= 0.5 * h
         good, bad = i[ok], i[~ok]
-        travelled[good] += np.linalg.norm(cp[ok] - q[good], axis=1)
-        q[good] = cp[ok]
+        travelled[good] += arc(q[good], cp[ok], normal[good], nn[ok])
+        q[good], normal[good] = cp[ok], nn[ok]
         t_new = np.cross(plane_n[good], nn[ok])
         t_new *= np.sign(np.einsum("ij,ij->i", t_new, t[good]))[:, None]
         t[good] = t_new / np.maximum(np.linalg.norm(t_new, axis=1, keepdims=True), 1e-300)
         if len(bad):
             lo, hi = np.zeros(len(bad)), np.ones(len(bad))
             hb = h[~ok]
-            for _ in range(40):
+            for _ in range(32):  # to 2^-32 of a step
                 mid = 0.5 * (lo + hi)
-                okm, cpm, _ = _valid_target(mandrel, q[bad] + (mid * hb)[:, None] * t[bad], allowed)
+                okm, cpm, _ = _valid_target(mandrel, q[bad] + (mid * hb)[:, None] * t[bad], allowed, patches)
                 okm &= np.linalg.norm(cpm - q[bad], axis=1) >= 0.5 * mid * hb
                 lo, hi = np.where(okm, mid, lo), np.where(okm, hi, mid)
-            _, cpb, _ = _valid_target(mandrel, q[bad] + (lo * hb)[:, None] * t[bad], allowed)
-            travelled[bad] += np.linalg.norm(cpb - q[bad], axis=1)
+            _, cpb, nb = _valid_target(mandrel, q[bad] + (lo * hb)[:, None] * t[bad], allowed, patches)
+            travelled[bad] += arc(q[bad], cpb, normal[bad], nb)
             q[bad] = cpb
             active[bad] = False
         done = good[travelled[good] >= total[good] - 1e-12]
@@ -484,7 +497,8 @@ class _Course:
     nominal: np.ndarray
 
 
-def _resample(poly: np.ndarray, spacing: float, mandrel: Mandrel | None) -> np.ndarray:
+def _resample(poly: np.ndarray, spacing: float, mandrel: Mandrel | None,
+              patches: tuple[int, ...] | None = None) -> np.ndarray:
     """Resample a polyline at equal arc length no longer than ``spacing``; project onto the surface."""
     seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
     s = np.r_[0.0, np.cumsum(seg)]
@@ -494,7 +508,7 @@ def _resample(poly: np.ndarray, spacing: float, mandrel: Mandrel | None) -> np.n
     si = np.linspace(0.0, s[-1], n + 1)
     out = np.column_stack([np.interp(si, s, poly[:, k]) for k in range(3)])
     if mandrel is not None and len(out) > 2:
-        out[1:-1] = mandrel.query(out[1:-1], signed=False).point
+        out[1:-1] = mandrel.query(out[1:-1], signed=False, patches=patches).point
     return out
 
 
@@ -514,8 +528,9 @@ def _project_tangent(v: np.ndarray, normals: np.ndarray) -> np.ndarray:
     return t / np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-300)
 
 
-def _make_course(mandrel: Mandrel, pts: np.ndarray, direction: np.ndarray, stage: float) -> _Course:
-    n = mandrel.query(pts, signed=False).normal
+def _make_course(mandrel: Mandrel, pts: np.ndarray, direction: np.ndarray, stage: float,
+                 patches: tuple[int, ...]) -> _Course:
+    n = mandrel.query(pts, signed=False, patches=patches).normal
     fr = _frames(pts, n)
     nominal = _project_tangent(np.broadcast_to(direction, pts.shape), n)
     return _Course(pts, fr, np.full(len(pts), stage), Motion.ARM, nominal)
@@ -545,29 +560,53 @@ def _parallel(mandrel: Mandrel, layup: Layup, angle: float, patches: tuple[int, 
         x0 = centroid
         sides = (-1.0, 1.0)
     abc, dd = cutting_plane(d, z, x0)  # paper Eq. 26 with M = d, P = the platform normal
-    first = _orient_all(plane_cut(mandrel, abc, dd, patches), d)
-    first = [_resample(c, spacing, mandrel) for c in first if len(c) > 1]
+
+    def cut(level: float) -> list[np.ndarray]:
+        pieces = _orient_all(plane_cut(mandrel, abc, dd - level * w * (abc @ e3), patches), d)
+        return [_resample(c, spacing, mandrel, patches) for c in pieces if len(c) > 1]
+
+    lo, hi = float((verts @ e3).min()), float((verts @ e3).max())
+    first = cut(0.0)
     levels: dict[float, list[np.ndarray]] = {0.0: first}
     for side in sides:
         current, k = first, 0
-        while current and k < 10_000:
+        while k < 10_000:
             k += 1
             runs: list[np.ndarray] = []
             for c in current:
-                fr = _frames(c, mandrel.query(c, signed=False).normal)
-                off = walk(mandrel, c, side * fr[:, :, 2], w, patches, step)
+                fr = _frames(c, mandrel.query(c, signed=False, patches=patches).normal)
+                off = walk(mandrel, c, side * fr[:, :, 2], w, patches, step=step)
                 for r, t in zip(_split_runs(off.end, off.complete), _split_runs(fr[:, :, 0], off.complete),
                                 strict=True):
-                    runs.append(_extend(mandrel, r, t, patches, step, diag))
-            current = [_resample(c, spacing, mandrel) for c in _merge_runs(runs, d, spacing)]
+                    runs.append(_extend(mandrel, r, t, patches, step=step, diag=diag))
+            current = [_resample(c, spacing, mandrel, patches) for c in _merge_runs(runs, d, spacing)]
             current = [c for c in current if len(c) >= 2]
+            # Parts of the surface the offsets cannot reach (an island beyond a dropped region) are seeded
+            # from the plane cut at this level's flat offset, where no offset course runs within w / 2.
+            plane = x0 @ e3 + side * k * w
+            if lo - w / 2 < plane < hi + w / 2:
+                current += _uncovered_pieces(cut(side * k), current, 0.5 * w)
+            elif not current:
+                break
             if current:
                 levels[side * k] = current
     courses = []
     for key in sorted(levels):
         for c in sorted(levels[key], key=lambda c: float(c[0] @ d)):
-            courses.append(_make_course(mandrel, c, d, -angle))
+            courses.append(_make_course(mandrel, c, d, -angle, patches))
     return courses
+
+
+def _uncovered_pieces(pieces: list[np.ndarray], courses: list[np.ndarray], radius: float) -> list[np.ndarray]:
+    """Runs of the pieces' points farther than ``radius`` from every course point."""
+    if not courses:
+        return [p for p in pieces if len(p) >= 2]
+    tree = cKDTree(np.concatenate(courses))
+    out = []
+    for p in pieces:
+        far = tree.query(p, k=1)[0] > radius
+        out += [r for r in _split_runs(p, far) if len(r) >= 2]
+    return out
 
 
 def _orient_all(polys: list[np.ndarray], d: np.ndarray) -> list[np.ndarray]:
@@ -583,14 +622,14 @@ def _split_runs(points: np.ndarray, keep: np.ndarray) -> list[np.ndarray]:
     return [points[r] for r in np.split(idx, breaks)]
 
 
-def _extend(mandrel: Mandrel, run: np.ndarray, tangent: np.ndarray, patches: tuple[int, ...], step: float,
-            diag: float) -> np.ndarray:
+def _extend(mandrel: Mandrel, run: np.ndarray, tangent: np.ndarray, patches: tuple[int, ...], *,
+            step: float, diag: float) -> np.ndarray:
     """Extrapolate a course that stops short to the boundary, along its end tangents (paper section 5)."""
     ends = np.stack([run[0], run[-1]])
     tangents = np.stack([-tangent[0], tangent[-1]])
-    n = mandrel.query(ends, signed=False).normal
+    n = mandrel.query(ends, signed=False, patches=patches).normal
     tangents = _project_tangent(tangents, n)
-    out = walk(mandrel, ends, tangents, diag, patches, step)
+    out = walk(mandrel, ends, tangents, diag, patches, step=step)
     head = [out.end[0]] if out.travelled[0] > 1e-9 else []
     tail = [out.end[1]] if out.travelled[1] > 1e-9 else []
     return np.concatenate([np.array(head).reshape(-1, 3), run, np.array(tail).reshape(-1, 3)])
@@ -612,17 +651,16 @@ def _merge_runs(runs: list[np.ndarray], d: np.ndarray, spacing: float) -> list[n
     return merged
 
 
-def _circle_course(patch: Patch, u: float, spacing: float, radius_of_circle: float, hoop: np.ndarray | None,
-                   tangent_sign: float = 1.0) -> _Course:
+def _circle_course(patch: Patch, u: float, spacing: float, radius_of_circle: float) -> _Course:
     """A full stage turn at parameter u of a revolution patch (azimuth v from 0 to 2 pi)."""
     n = max(16, int(np.ceil(2 * np.pi * radius_of_circle / spacing)))
     phi = np.linspace(0.0, 2 * np.pi, n + 1)
     uu = np.full_like(phi, u)
     pts = patch.point(uu, phi)
     nrm = patch.normal(uu, phi)
-    e_phi = np.column_stack([-np.sin(phi), np.cos(phi), np.zeros_like(phi)]) * tangent_sign
+    e_phi = np.column_stack([-np.sin(phi), np.cos(phi), np.zeros_like(phi)])
     fr = _frames(pts, nrm, e_phi)
-    return _Course(pts, fr, -phi, Motion.STAGE, fr[:, :, 0] if hoop is None else hoop)
+    return _Course(pts, fr, -phi, Motion.STAGE, fr[:, :, 0])
 
 
 def _bowl(bowl: Bowl, layup: Layup, pattern: str) -> list[tuple[int, _Course]]:
@@ -638,9 +676,9 @@ def _bowl(bowl: Bowl, layup: Layup, pattern: str) -> list[tuple[int, _Course]]:
             n = max(1, int(np.ceil(bowl.flange_width / w - 1e-9)))
             for k in range(n):
                 rho = max(bowl.outer_radius - (k + 0.5) * w, min(r + 0.5 * w, bowl.outer_radius))
-                out.append((ply, _circle_course(flange, rho, spacing, rho, None)))
+                out.append((ply, _circle_course(flange, rho, spacing, rho)))
         else:  # helical: one flange spiral, then one dome spiral
-            out.append((ply, _spiral(flange, bowl.outer_radius - w / 2, r + w / 2, -w, spacing, bowl)))
+            out.append((ply, _spiral(flange, bowl.outer_radius - w / 2, r + w / 2, -w, spacing)))
         if pattern in ("meridian", "hoop"):
             # The meridian is the dome's cut by the plane through its axis (Eq. 26 with M = z, P = x); on
             # the sphere its arc length is R theta, so the meridian points are one course width apart.
@@ -648,14 +686,13 @@ def _bowl(bowl: Bowl, layup: Layup, pattern: str) -> list[tuple[int, _Course]]:
             thetas = np.pi / 2 - (np.arange(n) + 0.5) * w / r
             thetas[-1] = max(thetas[-1], 0.5 * w / r)  # the last circle's band reaches the pole
             for theta in thetas:
-                out.append((ply, _circle_course(dome, theta, spacing, r * np.sin(theta), None)))
+                out.append((ply, _circle_course(dome, theta, spacing, r * np.sin(theta))))
         else:
-            out.append((ply, _spiral(dome, np.pi / 2 - w / (2 * r), w / (2 * r), -w / r, spacing, bowl)))
+            out.append((ply, _spiral(dome, np.pi / 2 - w / (2 * r), w / (2 * r), -w / r, spacing)))
     return out
 
 
-def _spiral(patch: Patch, u_start: float, u_end: float, du_per_turn: float, spacing: float,
-            mandrel: Mandrel) -> _Course:
+def _spiral(patch: Patch, u_start: float, u_end: float, du_per_turn: float, spacing: float) -> _Course:
     """A spiral on a revolution patch with a closing hoop at each end (Motion.BOTH).
 
     One full turn at ``u_start``, then u moves by ``du_per_turn`` per stage turn to ``u_end``, then one full
@@ -663,7 +700,8 @@ def _spiral(patch: Patch, u_start: float, u_end: float, du_per_turn: float, spac
     """
     turns = max(0.0, (u_end - u_start) / du_per_turn)
     total = 2 * np.pi * (turns + 2)
-    radius = float(np.max(np.linalg.norm(patch.point(np.array([u_start, u_end]), np.zeros(2))[:, :2], axis=1)))
+    ends = patch.point(np.array([u_start, u_end]), np.zeros(2))
+    radius = float(np.max(np.linalg.norm(ends[:, :2], axis=1)))
     n = max(64, int(np.ceil(total * radius / spacing * 4)))
     phi = np.linspace(0.0, total, n + 1)
 
@@ -688,7 +726,7 @@ def _y_wrap(y: YShape, layup: Layup) -> list[tuple[int, _Course]]:
     On each branch the tow winds from the free end to the node (or back) as hoops around the branch with
     a helix between them whose turns are one course width apart along e3; it crosses the node over the
     top from one branch's crease to the next. The wrap of one pair ends at the free end of the second
-    branch, where the next pair's wrap starts: the whole cycle is one continuous tow.
+    branch, where the next pair's wrap starts with a hoop of its own: the whole cycle is one continuous tow.
     """
     w, spacing, r = layup.course_width, layup.point_spacing, y.branch_radius
     circ = 2 * np.pi * r
@@ -724,11 +762,12 @@ def _y_wrap(y: YShape, layup: Layup) -> list[tuple[int, _Course]]:
                 pts, nrm, hoop = branch(k, s, psi)
                 pieces.append((pts, nrm, hoop, np.full(len(pts), stage), np.full(len(pts), Motion.ARM)))
 
-            if cycle == 0 and i == 0:
-                on(src, stage_src, *sweep(psi_a, psi_a + 2 * np.pi, s_out, s_out))  # hoop at A's free end
+            # Each wrap is one layer over its two branches, so each starts with its own hoop at the free end
+            # (right after the previous wrap's closing hoop on the same branch: the tow runs on).
+            on(src, stage_src, *sweep(psi_a, psi_a + 2 * np.pi, s_out, s_out))
             on(src, stage_src, *sweep(psi_a, psi_a + 2 * np.pi * turns, s_out, s_in))  # helix toward the node
             on(src, stage_src, *sweep(0.0, 2 * np.pi, s_in, s_in))  # hoop at the node, ending at the top
-            bp, bn, bs = _bridge(y, src, dst, s_in, spacing, stage_src)
+            bp, bn, bs = _bridge(y, src, dst, s_in, spacing=spacing, stage0=stage_src)
             pieces.append((bp, bn, np.full((len(bp), 3), np.nan), bs, np.full(len(bp), Motion.BOTH)))
             on(dst, stage_dst, *sweep(0.0, 2 * np.pi, s_in, s_in))  # hoop at the node on the next branch
             on(dst, stage_dst, *sweep(0.0, 2 * np.pi * turns, s_in, s_out))  # helix to its free end
@@ -738,14 +777,14 @@ def _y_wrap(y: YShape, layup: Layup) -> list[tuple[int, _Course]]:
             on(dst, stage_dst, *sweep(end_psi, end_psi + 2 * np.pi + delta, s_out, s_out))
             keep = [np.r_[j == 0 or np.linalg.norm(pc[0][0] - pieces[j - 1][0][-1]) > 1e-12,
                           np.ones(len(pc[0]) - 1, bool)] for j, pc in enumerate(pieces)]
-            pts, nrm, nom, stage, motion = (np.concatenate([pc[k][m] for pc, m in zip(pieces, keep, strict=True)])
-                                            for k in range(5))
+            pts, nrm, nom, stage, motion = (
+                np.concatenate([pc[k][m] for pc, m in zip(pieces, keep, strict=True)]) for k in range(5))
             fr = _frames(pts, nrm)
             out.append((3 * cycle + i, _Course(pts, fr, stage, motion, nom)))
     return out
 
 
-def _bridge(y: YShape, src: str, dst: str, s_in: float, spacing: float,
+def _bridge(y: YShape, src: str, dst: str, s_in: float, *, spacing: float,
             stage0: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Transition over the node from the top of one branch's node hoop to the next branch's.
 
@@ -782,7 +821,8 @@ def plan(mandrel: Mandrel, layup: Layup) -> ToolPath:
     kind = mandrel.kind
     pattern = PATTERNS[kind][0] if layup.pattern == "auto" else layup.pattern
     if pattern not in PATTERNS[kind]:
-        raise ConfigError(None, "layup.pattern", pattern, f"one of {list(PATTERNS[kind])} for a {kind} mandrel")
+        raise ConfigError(None, "layup.pattern", pattern,
+                          f"one of {list(PATTERNS[kind])} for a {kind} mandrel")
     plies: list[tuple[int, _Course]] = []
     ply_angles = tuple(float(a) for a in layup.plies)
     if isinstance(mandrel, Plate | MeshMandrel):
@@ -837,6 +877,7 @@ class PlyQuality:
         overlap_area: Area strictly inside two or more course bands [m^2].
         max_gap: Largest gap width across the courses (between neighbours or to the boundary) [m].
         max_overlap: Largest overlap width across the courses [m].
+        patch_coverage: Covered fraction of each patch the ply lies on, by patch name (analytic mandrels).
     """
 
     ply: int
@@ -847,6 +888,7 @@ class PlyQuality:
     overlap_area: float
     max_gap: float
     max_overlap: float
+    patch_coverage: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -911,7 +953,9 @@ class Quality:
             "plies": [{"ply": q.ply, "courses": q.courses, "area_mm2": q.area * 1e6,
                        "coverage_pct": 100 * q.coverage, "gap_area_mm2": q.gap_area * 1e6,
                        "overlap_area_mm2": q.overlap_area * 1e6, "max_gap_mm": mm(q.max_gap),
-                       "max_overlap_mm": mm(q.max_overlap)} for q in self.plies],
+                       "max_overlap_mm": mm(q.max_overlap),
+                       "patch_coverage_pct": {k: 100 * v for k, v in q.patch_coverage.items()}}
+                      for q in self.plies],
         }
 
 
@@ -996,18 +1040,41 @@ def _neighbour_widths(mandrel: Mandrel, path: ToolPath, idx: np.ndarray, patches
     has = np.isfinite(plus)
     gaps.append(float(np.max(plus[has] - w, initial=0.0)))
     overlaps.append(float(np.max(w - plus[has], initial=0.0)))
-    # The outermost courses: the gap to the boundary of the face they lie on.
-    face = (np.zeros(len(p), int) if isinstance(mandrel, MeshMandrel)
-            else mandrel.query(p, signed=False).patch)
+    # The outermost courses: the gap to the boundary of the face they lie on (the face whose normal is the
+    # course's own e2, so that a flange course ending on the dome seam counts as on the flange).
+    face = np.zeros(len(p), int)
+    if not isinstance(mandrel, MeshMandrel):
+        face = mandrel.query(p, signed=False).patch
+        for k in reversed(patches):
+            c, n = mandrel.patches[k].closest(p)
+            on = (np.linalg.norm(c - p, axis=1) < 1e-7) & (np.einsum("ij,ij->i", n, e2) > 0.99)
+            face[on] = k
     for side, dist in ((1.0, plus), (-1.0, minus)):
         for k in np.unique(face):
             lonely = np.flatnonzero(~np.isfinite(dist) & (face == k))
             if len(lonely) == 0:
                 continue
             own = patches if isinstance(mandrel, MeshMandrel) else (int(k),)
-            reach = walk(mandrel, p[lonely], side * e3[lonely], 3 * w, own, w / 4)
+            reach = walk(mandrel, p[lonely], side * e3[lonely], 3 * w, own, step=w / 4)
             gaps.append(float(np.max(reach.travelled - w / 2, initial=0.0)))
     return max(gaps), max(overlaps)
+
+
+def _geodesic_curvature(p: np.ndarray, e1: np.ndarray, e3: np.ndarray) -> np.ndarray:
+    """|In-plane (geodesic) curvature| (K-2,) [1/m] at the inner points of a course.
+
+    The tangent's turning angle over two segments, divided by their arc length (each chord lengthened as
+    an arc of that turning), projected on e3: exact for circles whatever the point spacing.
+    """
+    d_t = e1[2:] - e1[:-2]
+    mag = np.linalg.norm(d_t, axis=1)
+    alpha = 2 * np.arcsin(np.clip(mag / 2, 0, 1))
+    chords = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    quarter = np.maximum(alpha / 4, 1e-12)
+    arc = (chords[1:] + chords[:-1]) * quarter / np.sin(quarter)
+    direction = d_t / np.maximum(mag, 1e-300)[:, None]
+    return np.where(arc > 1e-12, alpha / np.maximum(arc, 1e-300), 0.0) * np.abs(
+        np.einsum("ij,ij->i", direction, e3[1:-1]))
 
 
 def quality(path: ToolPath, mandrel: Mandrel, sample_spacing: float | None = None) -> Quality:
@@ -1041,11 +1108,17 @@ def quality(path: ToolPath, mandrel: Mandrel, sample_spacing: float | None = Non
         count, strict = _band_counts(path, idx, sp, sn, w)
         area = float(sa.sum())
         max_gap, max_overlap = _neighbour_widths(mandrel, path, idx, patches, w)
+        by_patch = {}
+        if not isinstance(mandrel, MeshMandrel):
+            sp_patch = samples.patch[pick]
+            for k in patches:
+                m = sp_patch == k
+                by_patch[mandrel.patch_names[k]] = float(sa[m & (count >= 1)].sum() / sa[m].sum())
         plies.append(PlyQuality(
             ply=int(ply), courses=len(np.unique(path.course[idx])), area=area,
             coverage=float(sa[count >= 1].sum() / area) if area > 0 else 0.0,
             gap_area=float(sa[count == 0].sum()), overlap_area=float(sa[strict >= 2].sum()),
-            max_gap=max_gap, max_overlap=max_overlap))
+            max_gap=max_gap, max_overlap=max_overlap, patch_coverage=by_patch))
     kappa, spacing_all, cuts = [], [], 0
     prev_end = None
     for sel in path.courses():
@@ -1056,13 +1129,9 @@ def quality(path: ToolPath, mandrel: Mandrel, sample_spacing: float | None = Non
         seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
         spacing_all.append(seg[seg > 0])
         if len(p) >= 3:
-            s = path.arc_length[sel]
-            e1 = path.e1[sel]
-            ds = s[2:] - s[:-2]
-            ok = ds > 1e-12
-            d_t = (e1[2:] - e1[:-2])[ok] / ds[ok, None]
-            kappa.append(np.abs(np.einsum("ij,ij->i", d_t, path.e3[sel][1:-1][ok])))
+            kappa.append(_geodesic_curvature(p, path.e1[sel], path.e3[sel]))
     kappa_all = np.concatenate(kappa) if kappa else np.zeros(0)
+    kappa_all = np.where(kappa_all < 1e-6, 0.0, kappa_all)  # below 1/(1000 km): a straight course's round-off
     spacing_a = np.concatenate(spacing_all) if spacing_all else np.zeros(0)
     nom = path.nominal
     has_nom = np.all(np.isfinite(nom), axis=1)

@@ -106,12 +106,15 @@ class Mandrel:
         """True (N,) where a point is strictly inside the material."""
         raise NotImplementedError
 
-    def query(self, points: np.ndarray, signed: bool = True) -> SurfaceQuery:
+    def query(self, points: np.ndarray, signed: bool = True,
+              patches: tuple[int, ...] | None = None) -> SurfaceQuery:
         """Closest surface point, outward normal there, signed distance and patch for points (N, 3) [m].
 
         Exact for the analytic mandrels, inside and outside: the boundary is the union of the patches, so
         the closest boundary point is the nearest of the patches' own closest points. With
-        ``signed=False`` the distance is unsigned (cheaper for mesh mandrels).
+        ``signed=False`` the distance is unsigned (cheaper for mesh mandrels). With ``patches`` the closest
+        point is sought on those patches only (e.g. a flange course's ends on the dome seam keep the
+        flange's normal); the sign still refers to the whole solid.
         """
         p = as_points(points)
         best = np.full(len(p), np.inf)
@@ -119,6 +122,8 @@ class Mandrel:
         nn = np.zeros_like(p)
         idx = np.zeros(len(p), dtype=int)
         for k, patch in enumerate(self.patches):
+            if patches is not None and k not in patches:
+                continue
             c, n = patch.closest(p)
             d = np.linalg.norm(p - c, axis=1)
             better = d < best

@@ -75,7 +75,7 @@ class MeshMandrel(Mandrel):
         """Indices of the layup triangles."""
         return np.flatnonzero(self.trimesh.face_normals[:, 2] >= np.cos(self.layup_max_tilt) - 1e-12)
 
-    @property
+    @cached_property
     def layup_patches(self) -> tuple[int, ...]:
         return tuple(int(i) for i in self.layup_faces)
 
@@ -89,9 +89,28 @@ class MeshMandrel(Mandrel):
         q = self.query(p, signed=False)
         return np.einsum("ij,ij->i", p - q.point, q.normal) < 0
 
-    def query(self, points: np.ndarray, signed: bool = True) -> SurfaceQuery:
+    @cached_property
+    def _submeshes(self) -> dict:
+        return {}
+
+    def _submesh(self, faces: tuple[int, ...]) -> tuple[trimesh.Trimesh, np.ndarray]:
+        key = (len(faces), hash(faces)) if faces is not self.layup_patches else "layup"
+        if key not in self._submeshes:
+            f = np.asarray(faces, int)
+            sub = trimesh.Trimesh(self.trimesh.vertices, self.trimesh.faces[f], process=False)
+            self._submeshes[key] = (sub, f)
+        return self._submeshes[key]
+
+    def query(self, points: np.ndarray, signed: bool = True,
+              patches: tuple[int, ...] | None = None) -> SurfaceQuery:
+        """As `Mandrel.query`; ``patches`` are triangle indices to restrict the closest point to."""
         p = as_points(points)
-        cp, dist, tri = trimesh.proximity.closest_point(self.trimesh, p)
+        if patches is None:
+            cp, dist, tri = trimesh.proximity.closest_point(self.trimesh, p)
+        else:
+            sub, f = self._submesh(patches if isinstance(patches, tuple) else tuple(int(i) for i in patches))
+            cp, dist, tri = trimesh.proximity.closest_point(sub, p)
+            tri = f[tri]
         normal = self.trimesh.face_normals[tri]
         if signed:
             if self.trimesh.is_watertight:
