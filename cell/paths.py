@@ -13,7 +13,7 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from enum import IntEnum
 from pathlib import Path
 
@@ -210,8 +210,10 @@ class Layup:
     Attributes:
         tow_width: Width of one tow [m] (3.175, 6.35 or 12.7 mm are common).
         tows: Tows per course; the course width is tows x tow_width.
-        plies: Nominal ply angles [rad]. For parallel courses the angle of the course direction about the
-            mandrel z from +x; the stage turns the mandrel by -angle. Ignored by hoop-like dome courses.
+        plies: Nominal ply angles [rad], one ply each. For parallel courses (plate, mesh, bowl flange in
+            "meridian") the angle of the course direction about the mandrel z from +x; the stage turns
+            the mandrel by -angle. Circles and spirals are laid the same whatever the angle; the Y wrap
+            ignores ``plies`` (its layers are A->B, B->C, C->A per cycle).
         pattern: "parallel" (plate, mesh), "meridian" | "hoop" | "helical" (bowl), "wrap" (Y-shape), or
             "auto" for the mandrel's first pattern in `PATTERNS`.
         point_spacing: Largest distance between neighbouring points along a course [m].
@@ -932,7 +934,6 @@ class Quality:
     cut_restarts: int
     points: int
     courses: int
-    extra: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         """JSON-ready figures in the field's units: mm, mm^2, percent and degrees."""
@@ -997,8 +998,8 @@ def _band_counts(path: ToolPath, idx: np.ndarray, samples: np.ndarray, normals: 
         along, across = _across(samples[ii] - p[jj], path.e1[g], path.e2[g], path.e3[g])
         same_side = np.einsum("ij,ij->i", normals[ii], path.e2[g]) > 0.5
         ok_along = np.abs(along) <= half[jj]
-        if len(p) > 1 and np.allclose(p[0], p[-1], atol=1e-9):  # closed course: no ends
-            ok_along |= True
+        if len(p) > 1 and np.allclose(p[0], p[-1], atol=1e-9):
+            ok_along[:] = True  # a closed course (a full turn) has no ends
         cov = same_side & ok_along & (np.abs(across) <= w / 2 + 1e-9)
         stc = same_side & ok_along & (np.abs(across) < w / 2 - 1e-9)
         count[ii] += cov
@@ -1084,7 +1085,9 @@ def quality(path: ToolPath, mandrel: Mandrel, sample_spacing: float | None = Non
     covered by a course when it is within half the course width of the course across it (measured in
     the offset plane), between the course's ends and on the same side of the mandrel. Gap and overlap
     widths are measured along e3 from every point to the neighbouring course (interpolated where it
-    crosses) or, for the outermost courses, to the boundary.
+    crosses) or, for the outermost courses, to the boundary of their face. The overlap area counts samples
+    inside the bands of two different courses; a course that overlaps itself (a spiral's or a helix's
+    neighbouring turns, a circle's band over the pole) shows in ``max_overlap`` only.
 
     Args:
         path: The program.
@@ -1153,6 +1156,6 @@ def quality(path: ToolPath, mandrel: Mandrel, sample_spacing: float | None = Non
     )
 
 
-__all__ = ["LAYUP_KEYS", "PATTERNS", "Layup", "Motion", "PlyQuality", "Quality", "ToolPath", "Walk", "asdict",
+__all__ = ["LAYUP_KEYS", "PATTERNS", "Layup", "Motion", "PlyQuality", "Quality", "ToolPath", "Walk",
            "cutting_plane", "layup_from_table", "plan", "plane_cut", "quality", "surface_plane_intersection",
            "walk"]

@@ -86,7 +86,8 @@ def write_outputs(out: Path, program: ToolPath, report: dict) -> None:
 
 def report_of(scenario: Path, mandrel: Mandrel, program: ToolPath, q: Quality) -> dict:
     """The ``quality.json`` content."""
-    return {"scenario": str(scenario), "mandrel": mandrel.kind, "pattern": program.pattern,
+    return {"scenario": str(scenario), "mandrel": mandrel.kind, "mandrel_repr": repr(mandrel),
+            "pattern": program.pattern,
             "course_width_mm": program.course_width * 1e3, "tows": program.tows,
             "digest": program.digest(), "quality": q.as_dict()}
 
