@@ -11,11 +11,12 @@ from cell.errors import CellError
 
 #: Sub-command modules, in the order `cell --help` lists them.
 COMMANDS = (
+    "cell.commands.plan",
     "cell.commands.arm",
     "cell.commands.platform",
-    "cell.commands.bench",
-    "cell.commands.cobot3dp",
     "cell.commands.workspace",
+    "cell.commands.cobot3dp",
+    "cell.commands.bench",
 )
 
 
