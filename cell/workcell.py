@@ -46,6 +46,19 @@ def transform(xyz: Any = (0.0, 0.0, 0.0), rpy_deg: Any = (0.0, 0.0, 0.0)) -> np.
     return out
 
 
+#: Default arm base position in the world [m]: 0.35 m out on the +y side (the stage's working azimuth),
+#: 0.10 m to the side so the forearm crosses the dome's meridian rather than lying in it (which would take
+#: the wrist through q5 = 0 on the way up the dome), on a 0.10 m pedestal. See models/cell/README.md.
+DEFAULT_ARM_BASE = (0.10, 0.35, 0.10)
+
+
+def arm_facing_platform(position: Any, platform_xy: Any = (0.0, 0.0)) -> np.ndarray:
+    """Arm base pose at `position` [m], turned so that its +x points at the platform axis, (4, 4)."""
+    x, y, z = position
+    yaw = np.degrees(np.arctan2(platform_xy[1] - y, platform_xy[0] - x))
+    return transform((x, y, z), (0.0, 0.0, yaw))
+
+
 def tool_offset() -> np.ndarray:
     """Flange-to-tool transform of the head, (4, 4): a pure translation along the flange z-axis."""
     return transform((0.0, 0.0, HEAD_TOOL_OFFSET))
@@ -62,7 +75,7 @@ class Layout:
             at the stage's azimuth 0 (its +x), so this turns the working side of the mandrel to the arm.
     """
 
-    arm_base: np.ndarray = field(default_factory=lambda: transform((0.0, 0.36, 0.0), (0.0, 0.0, -90.0)))
+    arm_base: np.ndarray = field(default_factory=lambda: arm_facing_platform(DEFAULT_ARM_BASE))
     # The rss6 base frame is the deck top; its floor plate reaches 60 mm below it.
     platform_base: np.ndarray = field(default_factory=lambda: transform((0.0, 0.0, 0.06)))
     stage_yaw: float = np.pi / 2

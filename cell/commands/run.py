@@ -1,0 +1,60 @@
+"""`cell run SCENARIO --out DIR`: simulate a layup and write its log and summary (atomically)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from cell import run, scenario
+from cell.output import atomic_dir
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("run", help="simulate a scenario: plan, decompose, simulate, check, write results")
+    p.add_argument("scenario", type=Path, help="scenario TOML file (see scenarios/README.md)")
+    p.add_argument("--out", type=Path, help="results folder (default: results/<scenario name>)")
+    p.add_argument("--mode", choices=("still", "paper", "optimized"), help="override [decomposition] mode")
+    p.add_argument("--video", action="store_true", help="also render video.mp4 (and the report)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=_run)
+
+
+class _Progress:
+    """A one-line progress bar on a terminal (nothing when stderr is not a terminal)."""
+
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.tty = sys.stderr.isatty()
+        self.last = -1
+
+    def __call__(self, fraction: float) -> None:
+        pct = int(100 * fraction)
+        if not self.tty or pct == self.last:
+            return
+        self.last = pct
+        bar = "#" * (pct // 4) + "." * (25 - pct // 4)
+        sys.stderr.write(f"\r{self.label} [{bar}] {pct:3d}%")
+        if pct >= 100:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _run(args: argparse.Namespace) -> int:
+    sc = scenario.load(args.scenario, mode=args.mode)
+    out = args.out or Path("results") / sc.name
+    outcome = run.execute(sc, progress=_Progress(f"simulating {sc.name}"))
+    with atomic_dir(out) as tmp:
+        run.write(outcome, tmp)
+        if args.video or sc.output.video:
+            from cell import report
+
+            report.write_media(outcome, tmp, progress=_Progress("rendering"))
+    s = outcome.summary
+    if args.json:
+        print(json.dumps(s, indent=2))
+    else:
+        print(run.table(s))
+        print(f"results in {out}/")
+    return 0 if s["valid"] else 1
