@@ -144,7 +144,8 @@ def write(outcome: Outcome, folder: Path) -> None:
     log = outcome.log
     if log is not None:
         np.savez_compressed(
-            folder / "log.npz", t=log.t, q_target=log.q_target, q_actual=log.q_actual, joints=np.array(JOINTS),
+            folder / "log.npz", t=log.t, q_target=log.q_target, q_actual=log.q_actual, qpos=log.qpos,
+            joints=np.array(JOINTS),
             tool_pos=log.tool_pos, tool_quat=log.tool_quat, mandrel_pos=log.mandrel_pos,
             mandrel_quat=log.mandrel_quat, rel_pos=log.rel_pos, rel_quat=log.rel_quat, target_rel=log.target_rel,
             layup=log.layup, course=log.course, chain_residual=log.chain_residual,

@@ -40,6 +40,7 @@ class RunLog:
 
     Attributes:
         t: (K,) [s]. q_target, q_actual: (K, 13) [rad] (arm, cranks, stage).
+        qpos: (K, nq) the whole simulated state's positions, for replay (`cell render`).
         tool_pos, tool_quat: tool site in the world, (K, 3) [m], (K, 4) scalar first.
         mandrel_pos, mandrel_quat: mandrel site in the world.
         rel_pos, rel_quat: tool site in the mandrel frame (MuJoCo reftype sensors).
@@ -53,6 +54,7 @@ class RunLog:
     t: np.ndarray
     q_target: np.ndarray
     q_actual: np.ndarray
+    qpos: np.ndarray
     tool_pos: np.ndarray
     tool_quat: np.ndarray
     mandrel_pos: np.ndarray
@@ -122,6 +124,7 @@ def run(cell: Workcell, program: Program, settings: SimSettings | None = None,
     act, qadr = cell.actuators, cell.joint_qpos
     sens = cell.sensor_slices
     log_q = np.empty((k_total, 13))
+    log_qpos = np.empty((k_total, model.nq))
     log_s = np.empty((k_total, model.nsensordata))
     residual = np.empty(k_total)
     seen: dict[tuple[str, str], list[float]] = {}
@@ -132,6 +135,7 @@ def run(cell: Workcell, program: Program, settings: SimSettings | None = None,
     # before it towards the program's state at t_k. State and target in a row are of the same instant.
     sites = checks.connect_sites(model)
     log_q[0], log_s[0], residual[0] = data.qpos[qadr], data.sensordata, checks.chain_gap(data, sites)
+    log_qpos[0] = data.qpos
     for k in range(1, k_total):
         data.ctrl[act] = ctrl[k]
         mujoco.mj_step(model, data, nsub)
@@ -140,6 +144,7 @@ def run(cell: Workcell, program: Program, settings: SimSettings | None = None,
         mujoco.mj_kinematics(model, data)
         mujoco.mj_sensorPos(model, data)
         log_q[k] = data.qpos[qadr]
+        log_qpos[k] = data.qpos
         log_s[k] = data.sensordata
         residual[k] = checks.chain_gap(data, sites)
         if data.ncon:
@@ -157,7 +162,7 @@ def run(cell: Workcell, program: Program, settings: SimSettings | None = None,
     pad = np.zeros(settle, dtype=bool)
     target_rel = np.concatenate([program.rel, np.repeat(program.rel[-1:], settle, axis=0)])
     return RunLog(
-        t=t_sim, q_target=q_cmd, q_actual=log_q,
+        t=t_sim, q_target=q_cmd, q_actual=log_q, qpos=log_qpos,
         tool_pos=log_s[:, sens["tool_pos"]], tool_quat=log_s[:, sens["tool_quat"]],
         mandrel_pos=log_s[:, sens["mandrel_pos"]], mandrel_quat=log_s[:, sens["mandrel_quat"]],
         rel_pos=log_s[:, sens["tool_in_mandrel_pos"]], rel_quat=log_s[:, sens["tool_in_mandrel_quat"]],
