@@ -42,7 +42,9 @@ def geometric(mandrel: Any, tool_rel: np.ndarray, target_rel: np.ndarray) -> Geo
         target_rel: Path targets in the mandrel frame, (K, 4, 4).
     """
     pos = tool_rel[:, :3, 3]
-    q = mandrel.query(pos)
+    # The closest point on the layup surface: at a plate's edge the closest point of the whole solid may
+    # fall on a side face, whose normal says nothing about the roller on the top.
+    q = mandrel.query(pos, patches=tuple(mandrel.layup_patches))
     normal = np.degrees(_angle(tool_rel[:, :3, 2], -q.normal))
     # The roller axis should be perpendicular to the tangent: its error is 90° minus their angle.
     axis = np.abs(90.0 - np.degrees(_angle(tool_rel[:, :3, 1], target_rel[:, :3, 0])))

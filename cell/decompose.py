@@ -252,13 +252,18 @@ def arm_margin(q: np.ndarray) -> np.ndarray:
 
 
 def optimize_platform(rel: np.ndarray, stage: np.ndarray, chain: Chain, q_start: np.ndarray,
-                      settings: Settings, *, start: np.ndarray | None = None) -> np.ndarray:
+                      settings: Settings, *, start: np.ndarray | None = None,
+                      offsets: np.ndarray | None = None) -> np.ndarray:
     """A constant platform pose for one course maximising the arm's worst joint-limit margin.
 
     The platform pose is parametrised about home by a translation and a rotation vector within
     `settings.max_platform_shift` / `max_platform_tilt`; poses outside the platform workspace, near its
     singularities, or where the course is not executable by the arm are penalised. Nelder–Mead from home
     and the paper pose; the best wins.
+
+    Args:
+        offsets: Per-waypoint translations of the platform on top of the constant pose, (M, 3) in the
+            platform base frame [m] (the platform's share of a plane course); checked with it.
 
     Returns:
         The top pose, (4, 4).
@@ -267,6 +272,7 @@ def optimize_platform(rel: np.ndarray, stage: np.ndarray, chain: Chain, q_start:
     home = np.asarray(g.home)
     sample = np.unique(np.linspace(0, len(rel) - 1, min(len(rel), 40)).round().astype(int))
     rel_s, stage_s = rel[sample], stage[sample]
+    shift = np.zeros((len(sample), 3)) if offsets is None else offsets[sample]
     base_inv = np.linalg.inv(chain.arm_base)
 
     def cost(x: np.ndarray) -> float:
@@ -274,16 +280,22 @@ def optimize_platform(rel: np.ndarray, stage: np.ndarray, chain: Chain, q_start:
                    np.linalg.norm(x[3:]) / settings.max_platform_tilt)
         if over > 1.0:
             return 10.0 + over
-        top = np.broadcast_to(pose_from_params(x, home), (len(sample), 4, 4))
-        ptrack = platform_track(top[:1], settings)
-        if ptrack.failure[0]:
-            return 5.0
-        targets = base_inv @ chain.mandrel_world(np.array(top), stage_s) @ rel_s
+        top = np.repeat(pose_from_params(x, home)[None], len(sample), axis=0)
+        top[:, :3, 3] += shift
+        ptrack = platform_track(top, settings)
+        bad_platform = np.mean(ptrack.failure != "")
+        if bad_platform > 0:
+            return 5.0 + bad_platform
+        targets = base_inv @ chain.mandrel_world(top, stage_s) @ rel_s
         track = arm_track(targets, q_start, chain.tool, settings)
         bad = np.mean(track.failure != "")
         if bad > 0:
             return 1.0 + bad
-        return -float(arm_margin(track.q).min())
+        # Keep the platform away from its workspace boundary too, so that the moves between courses
+        # (interpolated poses) stay inside it: the worst of the two normalised margins counts.
+        _, b_hat = rss6.normalised_jacobians(top, ptrack.theta, settings.geometry)
+        platform = (np.abs(b_hat).min() - settings.min_b) / (1.0 - settings.min_b)
+        return -float(min(arm_margin(track.q).min(), platform))
 
     paper = rss6.paper_compensation_pose(g)
     starts = [np.zeros(6), np.r_[paper[:3, 3] - home[:3, 3], Rotation.from_matrix(paper[:3, :3]).as_rotvec()]]
@@ -349,23 +361,25 @@ def decompose_course(course: Course, chain: Chain, q_arm_start: np.ndarray, sett
                      platform_start: np.ndarray | None = None) -> CourseMotion:
     """Stage, platform and arm motion for one course, keeping the tool-mandrel pose equal to the path."""
     m = len(course.rel)
+    home = np.asarray(settings.geometry.home)
+    offsets = np.zeros((m, 3))
+    if settings.mode is Mode.OPTIMIZED and settings.platform_share > 0.0 and course.flat:
+        # α = β + ω: the platform translates by −share of the course travel, the arm covers the rest.
+        mandrel = chain.mandrel_world(np.repeat(home[None], m, axis=0), course.stage)
+        travel = (mandrel @ course.rel)[:, :3, 3]
+        travel = travel - travel.mean(axis=0)
+        offsets = -settings.platform_share * (travel @ np.linalg.inv(chain.platform_base)[:3, :3].T)
     if settings.mode is Mode.OPTIMIZED:
         seed = None
         if platform_start is not None:
-            home = np.asarray(settings.geometry.home)
             seed = np.r_[platform_start[:3, 3] - home[:3, 3],
                          Rotation.from_matrix(platform_start[:3, :3] @ home[:3, :3].T).as_rotvec()]
-        base_top = optimize_platform(course.rel, course.stage, chain, q_arm_start, settings, start=seed)
+        base_top = optimize_platform(course.rel, course.stage, chain, q_arm_start, settings, start=seed,
+                                     offsets=offsets)
     else:
         base_top = platform_pose_for_mode(settings)
     top = np.tile(base_top, (m, 1, 1))
-    if settings.mode is Mode.OPTIMIZED and settings.platform_share > 0.0 and course.flat:
-        # α = β + ω: the platform translates by −share of the course travel, the arm covers the rest.
-        mandrel = chain.mandrel_world(top, course.stage)
-        travel = (mandrel @ course.rel)[:, :3, 3]
-        travel = travel - travel.mean(axis=0)
-        in_base = travel @ np.linalg.inv(chain.platform_base)[:3, :3].T
-        top[:, :3, 3] -= settings.platform_share * in_base
+    top[:, :3, 3] += offsets
     ptrack = platform_track(top, settings)
     targets = np.linalg.inv(chain.arm_base) @ chain.mandrel_world(top, course.stage) @ course.rel
     atrack = arm_track(targets, q_arm_start, chain.tool, settings)
