@@ -129,6 +129,8 @@ class ToolPath:
 
     def courses(self) -> Iterator[np.ndarray]:
         """Index arrays of the courses, in laying order."""
+        if len(self.course) == 0:
+            return
         bounds = np.flatnonzero(np.diff(self.course)) + 1
         yield from np.split(np.arange(len(self.course)), bounds)
 
@@ -219,7 +221,8 @@ class Layup:
         point_spacing: Largest distance between neighbouring points along a course [m].
         min_steering_radius: Smallest allowed geodesic steering radius [m] (~1350 mm for 1/4 in tows).
         start: "edge" puts the first parallel course half a course width inside the surface's extreme
-            in the offset direction and offsets one way; "centre" starts through the centroid, both ways.
+            in the offset direction and offsets one way (a surface narrower than a course gets one course
+            through its middle); "centre" starts through the centroid and offsets both ways.
         cycles: Y-shape wrap cycles (A->B, B->C, C->A each).
         step: Marching step of the along-surface offsets [m] (default: a quarter of the course width).
     """
@@ -472,7 +475,7 @@ def walk(mandrel: Mandrel, start: np.ndarray, direction: np.ndarray, length: flo
         if len(bad):
             lo, hi = np.zeros(len(bad)), np.ones(len(bad))
             hb = h[~ok]
-            for _ in range(32):  # to 2^-32 of a step
+            for _ in range(26):  # to 2^-26 of a step (< 1 nm)
                 mid = 0.5 * (lo + hi)
                 okm, cpm, _ = _valid_target(mandrel, q[bad] + (mid * hb)[:, None] * t[bad], allowed, patches)
                 okm &= np.linalg.norm(cpm - q[bad], axis=1) >= 0.5 * mid * hb
@@ -555,8 +558,11 @@ def _parallel(mandrel: Mandrel, layup: Layup, angle: float, patches: tuple[int, 
             .reshape(-1, 3) for k in patches])
         centroid = verts.mean(axis=0)
     diag = float(np.linalg.norm(verts.max(axis=0) - verts.min(axis=0)))
-    if layup.start == "edge":
+    if layup.start == "edge" and np.ptp(verts @ e3) > w:
         x0 = centroid + ((verts @ e3).min() + w / 2 - centroid @ e3) * e3
+        sides = (1.0,)
+    elif layup.start == "edge":  # narrower than one course: a single course through the middle
+        x0 = centroid + (0.5 * ((verts @ e3).min() + (verts @ e3).max()) - centroid @ e3) * e3
         sides = (1.0,)
     else:
         x0 = centroid
@@ -574,13 +580,18 @@ def _parallel(mandrel: Mandrel, layup: Layup, angle: float, patches: tuple[int, 
         current, k = first, 0
         while k < 10_000:
             k += 1
-            runs: list[np.ndarray] = []
-            for c in current:
-                fr = _frames(c, mandrel.query(c, signed=False, patches=patches).normal)
-                off = walk(mandrel, c, side * fr[:, :, 2], w, patches, step=step)
-                for r, t in zip(_split_runs(off.end, off.complete), _split_runs(fr[:, :, 0], off.complete),
-                                strict=True):
-                    runs.append(_extend(mandrel, r, t, patches, step=step, diag=diag))
+            # Every point of every course of this level walks one course width along its e3 (one batch).
+            runs, tangents = [], []
+            if current:
+                frames = [_frames(c, mandrel.query(c, signed=False, patches=patches).normal) for c in current]
+                fr = np.concatenate(frames)
+                off = walk(mandrel, np.concatenate(current), side * fr[:, :, 2], w, patches, step=step)
+                cuts = np.cumsum([len(c) for c in current])[:-1]
+                for end, done, e1 in zip(np.split(off.end, cuts), np.split(off.complete, cuts),
+                                         np.split(fr[:, :, 0], cuts), strict=True):
+                    runs += _split_runs(end, done)
+                    tangents += _split_runs(e1, done)
+            runs = _extend(mandrel, runs, tangents, patches, step=step, diag=diag)
             current = [_resample(c, spacing, mandrel, patches) for c in _merge_runs(runs, d, spacing)]
             current = [c for c in current if len(c) >= 2]
             # Parts of the surface the offsets cannot reach (an island beyond a dropped region) are seeded
@@ -624,17 +635,21 @@ def _split_runs(points: np.ndarray, keep: np.ndarray) -> list[np.ndarray]:
     return [points[r] for r in np.split(idx, breaks)]
 
 
-def _extend(mandrel: Mandrel, run: np.ndarray, tangent: np.ndarray, patches: tuple[int, ...], *,
-            step: float, diag: float) -> np.ndarray:
-    """Extrapolate a course that stops short to the boundary, along its end tangents (paper section 5)."""
-    ends = np.stack([run[0], run[-1]])
-    tangents = np.stack([-tangent[0], tangent[-1]])
+def _extend(mandrel: Mandrel, runs: list[np.ndarray], tangents: list[np.ndarray], patches: tuple[int, ...], *,
+            step: float, diag: float) -> list[np.ndarray]:
+    """Extrapolate courses that stop short to the boundary, along their end tangents (paper section 5)."""
+    if not runs:
+        return []
+    ends = np.concatenate([[r[0], r[-1]] for r in runs])
+    directions = np.concatenate([[-t[0], t[-1]] for t in tangents])
     n = mandrel.query(ends, signed=False, patches=patches).normal
-    tangents = _project_tangent(tangents, n)
-    out = walk(mandrel, ends, tangents, diag, patches, step=step)
-    head = [out.end[0]] if out.travelled[0] > 1e-9 else []
-    tail = [out.end[1]] if out.travelled[1] > 1e-9 else []
-    return np.concatenate([np.array(head).reshape(-1, 3), run, np.array(tail).reshape(-1, 3)])
+    out = walk(mandrel, ends, _project_tangent(directions, n), diag, patches, step=step)
+    extended = []
+    for k, r in enumerate(runs):
+        head = out.end[2 * k][None] if out.travelled[2 * k] > 1e-9 else np.zeros((0, 3))
+        tail = out.end[2 * k + 1][None] if out.travelled[2 * k + 1] > 1e-9 else np.zeros((0, 3))
+        extended.append(np.concatenate([head, r, tail]))
+    return extended
 
 
 def _merge_runs(runs: list[np.ndarray], d: np.ndarray, spacing: float) -> list[np.ndarray]:
