@@ -67,13 +67,20 @@ class ToolPath:
         course: Course id (M,), 0, 1, ... in laying order; a course is one uninterrupted tow segment.
         ply: Ply id (M,); ``ply_angles[ply]`` is its nominal angle.
         stage_angle: Rotary stage angle (M,) [rad] at which the point is laid. The runner places point p
-            at ``T_top * Rz(stage_angle) * p`` (the stage turns the mandrel frame about its z). The planner
-            chooses it so that the arm works at one place: for ARM courses it turns the course direction
-            to the stage's +x (a plate ply at angle a has stage_angle = -a); for STAGE courses (full turns
-            at a meridian point) it keeps the point at the stage's azimuth 0, so as the point goes round
-            the circle at azimuth phi, stage_angle = -phi runs 0 -> -2 pi; on the Y-shape it turns the
-            branch being wrapped to +x. It is continuous (unwrapped) along a course.
-        motion: `Motion` (M,) of each point's course segment: ARM, STAGE or BOTH.
+            and its frame F at ``T_top * Rz(stage_angle) * (p, F)`` (the stage turns the mandrel frame about
+            its z; T_top is the stage's zero pose). The planner chooses it so that the arm works at one
+            place:
+            - ARM courses (plate, mesh and bowl-flange parallel courses): constant, turning the course
+              direction to the stage's +x, so a ply at angle a has stage_angle = -a;
+            - STAGE courses (bowl circles: a full stage turn at a meridian point): the point stays at the
+              stage's azimuth 0 (+x), so as it goes round the circle at azimuth phi = 0 -> 2 pi (e1 along
+              +phi, e3 toward the pole), stage_angle = -phi runs 0 -> -2 pi;
+            - BOTH (bowl spirals): stage_angle = -phi as for STAGE while the point also moves along the
+              meridian; Y-shape: on branch k (azimuth a_k) stage_angle = -a_k - 2 pi * cycle (ARM), so the
+              branch being wrapped always points along +x, and over the node it runs on by -120 deg
+              (BOTH) while the point stays near azimuth 0.
+            It is continuous (unwrapped) along a course and, for the Y wrap, across courses.
+        motion: `Motion` (M,) of each point's segment: ARM, STAGE or BOTH.
         nominal: Nominal fibre direction (M, 3) at each point, a unit tangent from the ply definition
             (NaN on transitions that have none); the fibre-angle deviation is measured against it.
         tows: Tows per course.
