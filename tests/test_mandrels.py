@@ -261,3 +261,14 @@ def test_mandrel_from_table_converts_mm_and_rejects_bad_keys(tmp_path) -> None:
     Plate(0.1, 0.1, 0.01).mesh().apply_scale(1000).export(tmp_path / "p.stl")
     m = mandrel_from_table({"kind": "mesh", "path": "p.stl"}, "s.toml", tmp_path)
     assert isinstance(m, MeshMandrel) and m.trimesh.extents == pytest.approx((0.1, 0.1, 0.01))
+
+
+def test_flat_mesh_is_a_model_error_for_mujoco_but_still_queries(tmp_path) -> None:
+    box = trimesh.creation.box(extents=(100, 80, 5))
+    sheet = box.submesh([np.flatnonzero(box.face_normals[:, 2] > 0.9)], append=True)
+    sheet.export(tmp_path / "sheet.stl")
+    m = MeshMandrel(str(tmp_path / "sheet.stl"))
+    assert m.query(np.array([[0.0, 0.0, 0.01]])).distance[0] == pytest.approx(0.01)
+    spec = mujoco.MjSpec()
+    with pytest.raises(ModelError, match="sheet.stl is flat"):
+        m.add_to(spec.worldbody.add_body(name="chuck"))

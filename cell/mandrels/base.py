@@ -193,7 +193,7 @@ class Mandrel:
         mb = child.worldbody.add_body(name="mandrel")
         self._mj_pieces(child, mb)
         mb.add_site(name="mandrel", group=4, size=[0.004, 0, 0], rgba=[0.2, 0.8, 0.2, 1])
-        solid = self.mesh(resolution=max(self._inertia_resolution(), 1e-4))
+        solid = _inertia_solid(self.mesh(resolution=max(self._inertia_resolution(), 1e-4)))
         mass = solid.volume * DENSITY
         inertia = solid.moment_inertia * DENSITY  # about the centre of mass, in the mandrel frame
         mb.explicitinertial = True
@@ -210,6 +210,22 @@ class Mandrel:
 
     def _inertia_resolution(self) -> float:
         return 0.004
+
+
+def _inertia_solid(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """A closed solid for mass properties: the mesh, else its hull, else its bounding box (>= 1 mm thick)."""
+    if mesh.is_volume:
+        return mesh
+    try:
+        hull = mesh.convex_hull
+        if hull.is_volume and hull.volume > 1e-12:
+            return hull
+    except Exception:  # a flat or degenerate mesh has no hull (qhull raises)
+        pass
+    lo, hi = mesh.bounds
+    box = trimesh.creation.box(extents=np.maximum(hi - lo, 1e-3))
+    box.apply_translation((lo + hi) / 2)
+    return box
 
 
 def _curve_length(pa: Patch, u: np.ndarray, v: np.ndarray) -> float:

@@ -156,6 +156,13 @@ class MeshMandrel(Mandrel):
         return LayupSamples(np.concatenate(pts), mesh.face_normals[patch_a], np.concatenate(area), patch_a)
 
     def _mj_pieces(self, child: mujoco.MjSpec, body: mujoco.MjsBody) -> None:
+        try:
+            flat = self.trimesh.convex_hull.volume <= 1e-12
+        except Exception:  # qhull refuses coplanar points
+            flat = True
+        if flat:
+            raise ModelError(f"mesh file {self.path} is flat (no volume): MuJoCo cannot collide it as a "
+                             "mesh; expected a closed mould with a thickness")
         add_mesh_asset(child, "mandrel_mesh", self.trimesh)
         add_geom_pair(body, "mesh", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="mandrel_mesh")
 
