@@ -67,13 +67,20 @@ class ToolPath:
         course: Course id (M,), 0, 1, ... in laying order; a course is one uninterrupted tow segment.
         ply: Ply id (M,); ``ply_angles[ply]`` is its nominal angle.
         stage_angle: Rotary stage angle (M,) [rad] at which the point is laid. The runner places point p
-            at ``T_top * Rz(stage_angle) * p`` (the stage turns the mandrel frame about its z). The planner
-            chooses it so that the arm works at one place: for ARM courses it turns the course direction
-            to the stage's +x (a plate ply at angle a has stage_angle = -a); for STAGE courses (full turns
-            at a meridian point) it keeps the point at the stage's azimuth 0, so as the point goes round
-            the circle at azimuth phi, stage_angle = -phi runs 0 -> -2 pi; on the Y-shape it turns the
-            branch being wrapped to +x. It is continuous (unwrapped) along a course.
-        motion: `Motion` (M,) of each point's course segment: ARM, STAGE or BOTH.
+            and its frame F at ``T_top * Rz(stage_angle) * (p, F)`` (the stage turns the mandrel frame about
+            its z; T_top is the stage's zero pose). The planner chooses it so that the arm works at one
+            place:
+            - ARM courses (plate, mesh and bowl-flange parallel courses): constant, turning the course
+              direction to the stage's +x, so a ply at angle a has stage_angle = -a;
+            - STAGE courses (bowl circles: a full stage turn at a meridian point): the point stays at the
+              stage's azimuth 0 (+x), so as it goes round the circle at azimuth phi = 0 -> 2 pi (e1 along
+              +phi, e3 toward the pole), stage_angle = -phi runs 0 -> -2 pi;
+            - BOTH (bowl spirals): stage_angle = -phi as for STAGE while the point also moves along the
+              meridian; Y-shape: on branch k (azimuth a_k) stage_angle = -a_k - 2 pi * cycle (ARM), so the
+              branch being wrapped always points along +x, and over the node it runs on by -120 deg
+              (BOTH) while the point stays near azimuth 0.
+            It is continuous (unwrapped) along a course and, for the Y wrap, across courses.
+        motion: `Motion` (M,) of each point's segment: ARM, STAGE or BOTH.
         nominal: Nominal fibre direction (M, 3) at each point, a unit tangent from the ply definition
             (NaN on transitions that have none); the fibre-angle deviation is measured against it.
         tows: Tows per course.
@@ -129,6 +136,8 @@ class ToolPath:
 
     def courses(self) -> Iterator[np.ndarray]:
         """Index arrays of the courses, in laying order."""
+        if len(self.course) == 0:
+            return
         bounds = np.flatnonzero(np.diff(self.course)) + 1
         yield from np.split(np.arange(len(self.course)), bounds)
 
@@ -219,7 +228,8 @@ class Layup:
         point_spacing: Largest distance between neighbouring points along a course [m].
         min_steering_radius: Smallest allowed geodesic steering radius [m] (~1350 mm for 1/4 in tows).
         start: "edge" puts the first parallel course half a course width inside the surface's extreme
-            in the offset direction and offsets one way; "centre" starts through the centroid, both ways.
+            in the offset direction and offsets one way (a surface narrower than a course gets one course
+            through its middle); "centre" starts through the centroid and offsets both ways.
         cycles: Y-shape wrap cycles (A->B, B->C, C->A each).
         step: Marching step of the along-surface offsets [m] (default: a quarter of the course width).
     """
@@ -472,7 +482,7 @@ def walk(mandrel: Mandrel, start: np.ndarray, direction: np.ndarray, length: flo
         if len(bad):
             lo, hi = np.zeros(len(bad)), np.ones(len(bad))
             hb = h[~ok]
-            for _ in range(32):  # to 2^-32 of a step
+            for _ in range(26):  # to 2^-26 of a step (< 1 nm)
                 mid = 0.5 * (lo + hi)
                 okm, cpm, _ = _valid_target(mandrel, q[bad] + (mid * hb)[:, None] * t[bad], allowed, patches)
                 okm &= np.linalg.norm(cpm - q[bad], axis=1) >= 0.5 * mid * hb
@@ -555,8 +565,11 @@ def _parallel(mandrel: Mandrel, layup: Layup, angle: float, patches: tuple[int, 
             .reshape(-1, 3) for k in patches])
         centroid = verts.mean(axis=0)
     diag = float(np.linalg.norm(verts.max(axis=0) - verts.min(axis=0)))
-    if layup.start == "edge":
+    if layup.start == "edge" and np.ptp(verts @ e3) > w:
         x0 = centroid + ((verts @ e3).min() + w / 2 - centroid @ e3) * e3
+        sides = (1.0,)
+    elif layup.start == "edge":  # narrower than one course: a single course through the middle
+        x0 = centroid + (0.5 * ((verts @ e3).min() + (verts @ e3).max()) - centroid @ e3) * e3
         sides = (1.0,)
     else:
         x0 = centroid
@@ -574,13 +587,18 @@ def _parallel(mandrel: Mandrel, layup: Layup, angle: float, patches: tuple[int, 
         current, k = first, 0
         while k < 10_000:
             k += 1
-            runs: list[np.ndarray] = []
-            for c in current:
-                fr = _frames(c, mandrel.query(c, signed=False, patches=patches).normal)
-                off = walk(mandrel, c, side * fr[:, :, 2], w, patches, step=step)
-                for r, t in zip(_split_runs(off.end, off.complete), _split_runs(fr[:, :, 0], off.complete),
-                                strict=True):
-                    runs.append(_extend(mandrel, r, t, patches, step=step, diag=diag))
+            # Every point of every course of this level walks one course width along its e3 (one batch).
+            runs, tangents = [], []
+            if current:
+                frames = [_frames(c, mandrel.query(c, signed=False, patches=patches).normal) for c in current]
+                fr = np.concatenate(frames)
+                off = walk(mandrel, np.concatenate(current), side * fr[:, :, 2], w, patches, step=step)
+                cuts = np.cumsum([len(c) for c in current])[:-1]
+                for end, done, e1 in zip(np.split(off.end, cuts), np.split(off.complete, cuts),
+                                         np.split(fr[:, :, 0], cuts), strict=True):
+                    runs += _split_runs(end, done)
+                    tangents += _split_runs(e1, done)
+            runs = _extend(mandrel, runs, tangents, patches, step=step, diag=diag)
             current = [_resample(c, spacing, mandrel, patches) for c in _merge_runs(runs, d, spacing)]
             current = [c for c in current if len(c) >= 2]
             # Parts of the surface the offsets cannot reach (an island beyond a dropped region) are seeded
@@ -624,17 +642,21 @@ def _split_runs(points: np.ndarray, keep: np.ndarray) -> list[np.ndarray]:
     return [points[r] for r in np.split(idx, breaks)]
 
 
-def _extend(mandrel: Mandrel, run: np.ndarray, tangent: np.ndarray, patches: tuple[int, ...], *,
-            step: float, diag: float) -> np.ndarray:
-    """Extrapolate a course that stops short to the boundary, along its end tangents (paper section 5)."""
-    ends = np.stack([run[0], run[-1]])
-    tangents = np.stack([-tangent[0], tangent[-1]])
+def _extend(mandrel: Mandrel, runs: list[np.ndarray], tangents: list[np.ndarray], patches: tuple[int, ...], *,
+            step: float, diag: float) -> list[np.ndarray]:
+    """Extrapolate courses that stop short to the boundary, along their end tangents (paper section 5)."""
+    if not runs:
+        return []
+    ends = np.concatenate([[r[0], r[-1]] for r in runs])
+    directions = np.concatenate([[-t[0], t[-1]] for t in tangents])
     n = mandrel.query(ends, signed=False, patches=patches).normal
-    tangents = _project_tangent(tangents, n)
-    out = walk(mandrel, ends, tangents, diag, patches, step=step)
-    head = [out.end[0]] if out.travelled[0] > 1e-9 else []
-    tail = [out.end[1]] if out.travelled[1] > 1e-9 else []
-    return np.concatenate([np.array(head).reshape(-1, 3), run, np.array(tail).reshape(-1, 3)])
+    out = walk(mandrel, ends, _project_tangent(directions, n), diag, patches, step=step)
+    extended = []
+    for k, r in enumerate(runs):
+        head = out.end[2 * k][None] if out.travelled[2 * k] > 1e-9 else np.zeros((0, 3))
+        tail = out.end[2 * k + 1][None] if out.travelled[2 * k + 1] > 1e-9 else np.zeros((0, 3))
+        extended.append(np.concatenate([head, r, tail]))
+    return extended
 
 
 def _merge_runs(runs: list[np.ndarray], d: np.ndarray, spacing: float) -> list[np.ndarray]:
