@@ -1,7 +1,7 @@
 """Write curved_panel.stl: a singly curved panel mould, the typical AFP test part (units: mm).
 
-A block 200 mm (x, across the curvature) by 160 mm (y, along the generators) whose top is a cylindrical
-arc of radius 300 mm, 30 mm thick at the edges; the bottom face is flat at z = 0. Run from this folder:
+A block 101.6 mm (x, across the curvature) by 101.6 mm (y, along the generators) whose top is a cylindrical
+arc of radius 200 mm, 20 mm thick at the edges; the bottom face is flat at z = 0. Run from this folder:
 ``python make_curved_panel.py``.
 """
 
@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-RADIUS, SPAN, LENGTH, EDGE = 300.0, 200.0, 160.0, 30.0  # mm
-ARC_SEGMENTS = 40
+RADIUS, SPAN, LENGTH, EDGE = 200.0, 101.6, 101.6, 20.0  # mm: sized to the cell (a 4 x 6.35 mm x 4 course program)
+ARC_SEGMENTS = 160  # 0.18 deg per facet: the roller normal check sees facet normals
 
 
 def curved_panel() -> trimesh.Trimesh:
