@@ -7,7 +7,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-from cell.errors import CellError
+from cell.errors import CellError, PhysicsError
 
 #: Sub-command modules, in the order `cell --help` lists them.
 COMMANDS = (
@@ -31,11 +31,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the CLI. Returns the exit code: 0 ok, 1 ran but the result is not valid, 2 bad input."""
+    """Run the CLI. Returns the exit code: 0 ok, 1 ran but the result is not valid (or the simulation hit a
+    physics fault), 2 bad input."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
+    except PhysicsError as exc:
+        # The input was fine but the simulation failed: no results are written, the cause is printed.
+        print(f"cell: physics fault: {exc}", file=sys.stderr)
+        return 1
     except CellError as exc:
         print(f"cell: error: {exc}", file=sys.stderr)
         return 2

@@ -123,7 +123,8 @@ def load(path: str | Path, mode: str | None = None) -> Scenario:
 
     t = top.sub("simulation")
     timestep = t.number("timestep_ms", 1.0, lo=0.05, hi=5.0)
-    sim = SimSettings(settle=t.number("settle_s", 0.2, lo=0.0, hi=10.0))
+    sim = SimSettings(settle=t.number("settle_s", 0.2, lo=0.0, hi=10.0),
+                      max_chain_residual=t.number("fault_chain_residual_mm", 0.1, lo=0.0, hi=10.0, lo_open=True))
     t.done()
 
     t = top.sub("tolerances")
