@@ -11,6 +11,7 @@ from cell.errors import CellError, PhysicsError
 
 #: Sub-command modules, in the order `cell --help` lists them.
 COMMANDS = (
+    "cell.commands.bowl_radius",
     "cell.commands.run",
     "cell.commands.plan",
     "cell.commands.arm",

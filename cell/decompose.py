@@ -270,7 +270,7 @@ def optimize_platform(rel: np.ndarray, stage: np.ndarray, chain: Chain, q_start:
     """
     g = settings.geometry
     home = np.asarray(g.home)
-    sample = np.unique(np.linspace(0, len(rel) - 1, min(len(rel), 40)).round().astype(int))
+    sample = np.unique(np.linspace(0, len(rel) - 1, min(len(rel), 24)).round().astype(int))
     rel_s, stage_s = rel[sample], stage[sample]
     shift = np.zeros((len(sample), 3)) if offsets is None else offsets[sample]
     base_inv = np.linalg.inv(chain.arm_base)
@@ -300,11 +300,12 @@ def optimize_platform(rel: np.ndarray, stage: np.ndarray, chain: Chain, q_start:
     paper = rss6.paper_compensation_pose(g)
     starts = [np.zeros(6), np.r_[paper[:3, 3] - home[:3, 3], Rotation.from_matrix(paper[:3, :3]).as_rotvec()]]
     if start is not None:
-        starts.append(start)
+        # The previous course's pose is the natural start (the next course is one width away).
+        starts = [start, *starts]
     best_x, best_f = starts[0], cost(starts[0])
     for x0 in starts:
         res = minimize(cost, x0, method="Nelder-Mead",
-                       options={"xatol": 1e-4, "fatol": 1e-4, "maxfev": 300,
+                       options={"xatol": 1e-4, "fatol": 1e-4, "maxfev": 200,
                                 "initial_simplex": x0 + np.vstack([np.zeros(6), np.diag([0.01] * 3 + [0.05] * 3)])})
         if res.fun < best_f:
             best_x, best_f = res.x, float(res.fun)

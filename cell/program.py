@@ -67,6 +67,7 @@ class Program:
         q: Joint targets, (K, 13) [rad] in `JOINTS` order.
         qd: Joint velocity targets, (K, 13) [rad/s].
         rel: Tool-in-mandrel target, (K, 4, 4); meaningful where `layup` is true.
+        top: Platform top pose at each sample, (K, 4, 4) (platform FK of the crank targets).
         layup: (K,) the roller is laying tow (tracking, normal and contact are checked there).
         course: (K,) course id, -1 during transits.
         motions: The decomposed courses.
@@ -78,6 +79,7 @@ class Program:
     q: np.ndarray
     qd: np.ndarray
     rel: np.ndarray
+    top: np.ndarray
     layup: np.ndarray
     course: np.ndarray
     motions: tuple[CourseMotion, ...]
@@ -194,16 +196,18 @@ def build(courses: list[Course], chain: Chain, settings: Settings,
         course_ids.append(np.full(k, cid))
     if not ts:
         empty = np.zeros((0, 13))
-        return Program(np.zeros(0), empty, empty, np.zeros((0, 4, 4)), np.zeros(0, bool), np.zeros(0, int),
-                       tuple(motions), tuple(failures), timing_ok)
+        return Program(np.zeros(0), empty, empty, np.zeros((0, 4, 4)), np.zeros((0, 4, 4)), np.zeros(0, bool),
+                       np.zeros(0, int), tuple(motions), tuple(failures), timing_ok)
     q = np.vstack(qs)
-    return Program(t=np.concatenate(ts), q=q, qd=np.vstack(qds), rel=planned_rel(q, chain, settings),
+    rel, top = planned_rel(q, chain, settings)
+    return Program(t=np.concatenate(ts), q=q, qd=np.vstack(qds), rel=rel, top=top,
                    layup=np.concatenate(layup), course=np.concatenate(course_ids), motions=tuple(motions),
                    failures=tuple(failures), timing_ok=timing_ok)
 
 
-def planned_rel(q: np.ndarray, chain: Chain, settings: Settings) -> np.ndarray:
-    """The tool-in-mandrel pose the planned joints give, (K, 4, 4), through the same chain as the model.
+def planned_rel(q: np.ndarray, chain: Chain, settings: Settings) -> tuple[np.ndarray, np.ndarray]:
+    """The tool-in-mandrel pose the planned joints give, (K, 4, 4), through the same chain as the model,
+    and the platform top poses on the way, (K, 4, 4).
 
     At the waypoints it is the path itself (the IK is exact); between them it is the motion the joint
     splines command, e.g. an exact circle while the stage turns under a still roller, where interpolating
@@ -216,7 +220,7 @@ def planned_rel(q: np.ndarray, chain: Chain, settings: Settings) -> np.ndarray:
         top = np.repeat(top0, len(q), axis=0)
     else:
         top = _platform_fk_along(q[:, 6:12], settings)
-    return np.linalg.inv(chain.mandrel_world(top, q[:, 12])) @ tool
+    return np.linalg.inv(chain.mandrel_world(top, q[:, 12])) @ tool, top
 
 
 def _platform_fk_along(theta: np.ndarray, settings: Settings) -> np.ndarray:

@@ -119,6 +119,14 @@ def run(cell: Workcell, program: Program, settings: SimSettings | None = None,
     # the held target is the program's state that much before the period's end.
     hold = 0.5 * (dt + model.opt.timestep)
     ctrl = q_cmd + ((kv + damping) / kp - hold) * qd_cmd
+    # Inertia feed-forward for the stage: its mass-matrix entry is the inertia about its axis of everything
+    # it turns (a heavy mandrel would otherwise lag by I q̈ / kp while it speeds up and slows down).
+    qdd_cmd = np.gradient(qd_cmd[:, 12], dt)
+    ctrl[:, 12] += stage_inertia(cell) * qdd_cmd / kp[12]
+    # Gravity feed-forward for the cranks (the arm has its own through actuatorgravcomp): the torques that
+    # hold the platform, stage and mandrel, expressed as a target offset τ / kp.
+    ctrl[:, 6:12] += platform_gravity_torques(cell, q_cmd, np.concatenate(
+        [program.top, np.repeat(program.top[-1:], settle, axis=0)])) / kp[6:12]
 
     reset_home(cell, data, program.q[0])
     act, qadr = cell.actuators, cell.joint_qpos
@@ -170,6 +178,46 @@ def run(cell: Workcell, program: Program, settings: SimSettings | None = None,
         course=np.concatenate([program.course, np.full(settle, -1)]), chain_residual=residual,
         collisions=tuple((a, b, float(v[0]), float(v[1])) for (a, b), v in seen.items()),
         warnings=checks.warnings(data), wall_time=wall, steps=(k_total - 1) * nsub)
+
+
+def stage_inertia(cell: Workcell) -> float:
+    """Inertia about the stage axis of the table, chuck and mandrel, plus the motor's armature [kg m²]."""
+    model = cell.model
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    mujoco.mj_forward(model, data)
+    full = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, full)
+    dof = model.jnt_dofadr[model.joint("platform/stage/stage").id]
+    return float(full[dof, dof])
+
+
+def platform_gravity_torques(cell: Workcell, q: np.ndarray, top: np.ndarray) -> np.ndarray:
+    """Crank torques that balance the weight carried by the platform, (K, 6) [N m].
+
+    The load is everything above the rods (platform, stage, chuck, mandrel), lumped at its centre of mass,
+    which is fixed in the top frame (the stage turns it about its own axis). By virtual work with the
+    twist map υ = A⁻¹ B θ̇ (paper Eq. 25), τ = −(A⁻¹ B)ᵀ W for the gravity wrench W about the top origin.
+    """
+    from cell import platform as rss6
+
+    model, g = cell.model, cell.config.geometry
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    mujoco.mj_forward(model, data)
+    body = model.body("platform/platform").id
+    mass = float(model.body_subtreemass[body])
+    site = model.site("platform/top").id
+    top_world = np.eye(4)
+    top_world[:3, :3], top_world[:3, 3] = data.site_xmat[site].reshape(3, 3), data.site_xpos[site]
+    com_top = np.linalg.inv(top_world) @ np.r_[data.subtree_com[body], 1.0]
+    base_rot = cell.chain.platform_base[:3, :3]
+    force = base_rot.T @ (mass * model.opt.gravity)  # in the platform base frame
+    lever = (top @ com_top)[:, :3] - top[:, :3, 3]
+    wrench = np.hstack([np.broadcast_to(force, lever.shape), np.cross(lever, force)])
+    jac = rss6.jacobians(top, q[:, 6:12], g)
+    twist_map = np.linalg.solve(jac.A, jac.B)
+    return -np.einsum("kji,kj->ki", twist_map, wrench)
 
 
 def _check_faults(data: mujoco.MjData, residual: float, settings: SimSettings, t: float) -> None:

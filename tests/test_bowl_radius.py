@@ -1,0 +1,63 @@
+"""The headline CI check (SPEC §7): the reachable bowl radius per mode, each R_max confirmed by a full
+simulated `cell run`, and R_max + 2 mm failing with its reason."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from cell import SCENARIOS, bowl_radius, run, scenario
+from cell.cli import main
+from cell.decompose import Mode
+
+
+@pytest.fixture(scope="module")
+def base() -> scenario.Scenario:
+    return scenario.load(SCENARIOS / "bowl.toml")
+
+
+@pytest.fixture(scope="module")
+def report(base) -> dict:
+    return bowl_radius.bowl_radius(base).as_dict()
+
+
+def test_compensation_enlarges_the_workspace(report):
+    assert report["still_mm"] > 0
+    assert report["paper_mm"] > report["still_mm"]
+    assert report["optimized_mm"] >= report["paper_mm"]
+    assert report["paper_ratio"] == pytest.approx(report["paper_mm"] / report["still_mm"])
+    assert report["resolution_mm"] == 1.0
+    for mode in Mode:
+        assert report[f"{mode.value}_next_fails"]
+
+
+@pytest.mark.parametrize("mode", [m.value for m in Mode])
+def test_r_max_passes_a_full_run_and_r_max_plus_2_fails(report, base, mode):
+    r_max = report[f"{mode}_mm"] * 1e-3
+    ok = run.execute(bowl_radius.with_radius(base, r_max, Mode(mode)))
+    assert ok.summary["valid"], ok.summary
+    assert ok.summary["max_tracking_error_mm"] < 0.1 and ok.summary["max_normal_error_deg"] < 0.5
+    assert ok.summary["collisions"] == []
+    beyond = bowl_radius.simulate(bowl_radius.with_radius(base, r_max + 2e-3, Mode(mode)))
+    assert not beyond.reachable and beyond.reason
+
+
+def test_cli_prints_json_with_the_keys(tmp_path, capsys):
+    out = tmp_path / "br"
+    assert main(["bowl-radius", "--modes", "still", "--json", "--out", str(out)]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert {"still_mm", "resolution_mm", "still_next_fails", "paper_reference"} <= set(printed)
+    assert json.loads((out / "bowl_radius.json").read_text()) == printed
+    assert (out / "bowl_radius.png").stat().st_size > 1000
+
+
+def test_reach_depends_on_the_layout_as_the_arm_folds_and_stretches(base):
+    def r_max(distance):
+        return bowl_radius.search(base, Mode.STILL, layout=bowl_radius.layout_at_distance(base, distance))
+
+    near, mid, far = r_max(0.33), r_max(0.40), r_max(0.46)
+    # Close to the platform the elbow folds against its J3 limit on the bowl's near side ...
+    assert near.radius < mid.radius and "J3" in near.next_reason
+    # ... and far from it the top of the smallest bowl is out of reach.
+    assert far.radius == 0.0 and "out of reach" in far.next_reason
