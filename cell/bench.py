@@ -13,6 +13,8 @@ SUITES = (
     "cell.benchmarks.arm",
     "cell.benchmarks.platform",
     "cell.benchmarks.cobot3dp",
+    "cell.benchmarks.run",
+    "cell.benchmarks.bowl_radius",
     "cell.benchmarks.workspace",
 )
 

@@ -10,7 +10,7 @@ import mujoco
 from cell import SCENARIOS, run, scenario, sim
 
 
-def rows(repeats: int):
+def rows(repeats: int) -> list:
     from cell.bench import Row
 
     sc = scenario.load(SCENARIOS / "bowl.toml")
