@@ -269,7 +269,9 @@ def test_wrist_workspace_lies_in_the_annulus_of_the_elbow_limits(rng: np.random.
 
 
 def test_collaborative_overlap_exists_here_and_vanishes_two_metres_away() -> None:
-    near = ws.collaborative_section(arm_spacing=10e-3, spacing=1e-3, rays=180)
+    # Both layouts on the world y axis, so that the section plane through both robots is the same one.
+    near = ws.collaborative_section(Layout(arm_base=transform((0.0, 0.35, 0.1), (0.0, 0.0, -90.0))),
+                                    arm_spacing=10e-3, spacing=1e-3, rays=180)
     assert near.overlap_area > 0.0
     assert (near.overlap <= near.platform).all()
     assert near.overlap_area <= near.platform.sum() * near.cell_area
