@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 
 import numpy as np
@@ -11,15 +10,10 @@ import pytest
 from cell import bench, cli
 from cell import platform as P
 from cell.benchmarks import platform as platform_bench
-from cell.commands import platform as command
 
 
 def _run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
-    # Only this command's parser, so the test does not depend on the other sub-commands being present.
-    parser = argparse.ArgumentParser(prog="cell")
-    command.register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    code = args.func(args)
+    code = cli.main(argv)
     return code, capsys.readouterr().out
 
 
