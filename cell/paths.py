@@ -11,8 +11,9 @@ fibre-angle deviation, point spacing and cut/restart counts.
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from enum import IntEnum
 from pathlib import Path
@@ -45,7 +46,7 @@ class Motion(IntEnum):
 PATTERNS: dict[str, tuple[str, ...]] = {
     "plane": ("parallel",),
     "bowl": ("meridian", "hoop", "helical"),
-    "y_shape": ("wrap",),
+    "y_shape": ("wrap", "top"),
     "mesh": ("parallel",),
 }
 
@@ -223,15 +224,17 @@ class Layup:
             "meridian") the angle of the course direction about the mandrel z from +x; the stage turns
             the mandrel by -angle. Circles and spirals are laid the same whatever the angle; the Y wrap
             ignores ``plies`` (its layers are A->B, B->C, C->A per cycle).
-        pattern: "parallel" (plate, mesh), "meridian" | "hoop" | "helical" (bowl), "wrap" (Y-shape), or
-            "auto" for the mandrel's first pattern in `PATTERNS`.
+        pattern: "parallel" (plate, mesh), "meridian" | "hoop" | "helical" (bowl), "wrap" | "top"
+            (Y-shape), or "auto" for the mandrel's first pattern in `PATTERNS`.
         point_spacing: Largest distance between neighbouring points along a course [m].
         min_steering_radius: Smallest allowed geodesic steering radius [m] (~1350 mm for 1/4 in tows).
         start: "edge" puts the first parallel course half a course width inside the surface's extreme
             in the offset direction and offsets one way (a surface narrower than a course gets one course
             through its middle); "centre" starts through the centroid and offsets both ways.
-        cycles: Y-shape wrap cycles (A->B, B->C, C->A each).
+        cycles: Y-shape cycles (A->B, B->C, C->A each), "wrap" and "top".
         step: Marching step of the along-surface offsets [m] (default: a quarter of the course width).
+        max_tilt: Largest angle between the surface normal and the mandrel's +z at a course point [rad]
+            (Y "top": points past it are dropped, so the head presses from above).
     """
 
     tow_width: float = 6.35e-3
@@ -243,6 +246,7 @@ class Layup:
     start: str = "edge"
     cycles: int = 1
     step: float | None = None
+    max_tilt: float = float(np.radians(60.0))
 
     def __post_init__(self) -> None:
         for name in ("tow_width", "point_spacing", "min_steering_radius"):
@@ -262,6 +266,8 @@ class Layup:
             raise ConfigError(None, "start", self.start, '"edge" or "centre"')
         if self.step is not None and not (np.isfinite(self.step) and self.step > 0):
             raise ConfigError(None, "step", self.step, "a finite value > 0 or None")
+        if not (np.isfinite(self.max_tilt) and 0 < self.max_tilt <= np.pi):
+            raise ConfigError(None, "max_tilt", self.max_tilt, "an angle in (0, pi] [rad]")
 
     @property
     def course_width(self) -> float:
@@ -279,6 +285,7 @@ LAYUP_KEYS: dict[str, tuple[str, float, str]] = {
     "start": ("start", 1, "string"),
     "cycles": ("cycles", 1, "integer"),
     "step_mm": ("step", 1e-3, "number"),
+    "max_tilt_deg": ("max_tilt", float(np.pi / 180), "number"),
 }
 
 
@@ -828,6 +835,178 @@ def _bridge(y: YShape, src: str, dst: str, s_in: float, *, spacing: float,
 
 
 # ---------------------------------------------------------------------------------------------------------
+# Y-shape "top": along the branch tops and over the node, pressed from above
+# ---------------------------------------------------------------------------------------------------------
+#: Radius of the compaction roller [m] (`models/afp_head`, `cell.workcell.ROLLER_RADIUS`). The Y's creases are
+#: concave, so the "top" courses stop where the roller would cut into the mandrel beside its contact line.
+ROLLER_RADIUS = 0.015
+
+
+def _roller_fits(mandrel: Mandrel, points: np.ndarray, frames: np.ndarray, width: float,
+                 radius: float = ROLLER_RADIUS) -> np.ndarray:
+    """True (N,) where the roller touching the surface at a point stays out of the mandrel.
+
+    The roller is a solid cylinder of ``radius`` and ``width`` [m] whose axis is along e3 and whose contact
+    line runs through the point along e3 (its centre at point + radius e2). It is sampled on its axis and
+    on the polygon of 36 sides circumscribing its rim in five planes across its width, so a roller that
+    passes cuts into the mandrel by less than radius (1 / cos 5 deg - 1) = 0.4 % of its radius.
+    """
+    phi = np.linspace(0.0, 2 * np.pi, 36, endpoint=False)
+    rim = radius / np.cos(np.pi / 36)
+    u = np.linspace(-width / 2, width / 2, 5)
+    ff, uu = (g.ravel() for g in np.meshgrid(phi, u, indexing="ij"))
+    # (e1, e2, e3) components: the contact line is phi = 0 (exactly on the surface, not at the vertex radius).
+    local = np.vstack([np.column_stack([np.where(ff == 0, 0.0, rim * np.sin(ff)),
+                                        radius - np.where(ff == 0, radius, rim * np.cos(ff)), uu]),
+                       np.column_stack([np.zeros_like(u), np.full_like(u, radius), u])])
+    world = points[:, None, :] + np.einsum("nij,sj->nsi", frames, local)
+    return mandrel.clearance(world.reshape(-1, 3)).reshape(len(points), -1).min(axis=1) >= -1e-9
+
+
+def _fitting_run(ok: Callable[[np.ndarray], np.ndarray], t0: float, t1: float, step: float,
+                 keep: float) -> tuple[float, float] | None:
+    """The interval of t in [t0, t1] around ``keep`` on which ``ok(t)`` holds (None if it fails there).
+
+    ``ok`` is sampled every ``step`` (a failure shorter than that is not seen); the ends are then located
+    by three rounds of 16-fold sectioning, to 16^-3 (2.4e-4) of a step.
+    """
+    t = np.linspace(t0, t1, max(2, int(np.ceil((t1 - t0) / step)) + 1))
+    good = ok(t)
+    i = int(np.argmin(np.abs(t - keep)))
+    if not good[i]:
+        return None
+    bad = np.flatnonzero(~good)
+    lo, hi = bad[bad < i].max(initial=-1) + 1, bad[bad > i].min(initial=len(t)) - 1
+
+    def refine(inside: float, outside: float) -> float:
+        for _ in range(3):
+            probe = np.linspace(inside, outside, 17)
+            fails = np.flatnonzero(~ok(probe[1:-1]))
+            first = int(fails[0]) + 1 if len(fails) else 16
+            inside, outside = probe[first - 1], probe[first]
+        return float(inside)
+
+    start = refine(t[lo], t[lo - 1]) if lo > 0 else float(t[lo])
+    end = refine(t[hi], t[hi + 1]) if hi < len(t) - 1 else float(t[hi])
+    return start, end
+
+
+def _y_top(y: YShape, layup: Layup) -> list[tuple[int, _Course]]:
+    """Y-shape: A->B, B->C, C->A along the tops of the branches and over the node (pattern "top").
+
+    The tow of a pair runs along the top line of its first branch (psi = 0 on the branch cylinder, the
+    normal +z) from the free end towards the node, over the node's upper surface on the great circle
+    through the two branches' top crease points (a geodesic of the ball), and out along the top of the
+    second branch to its free end. Neighbouring lanes are the paper's offsets by one course width along
+    e3, exact here: psi -/+ k w / r on a cylinder (its cut normal to the course is a circle) and the small
+    circle k w / node_radius from the great circle on the ball. Points where the normal leans more than
+    ``layup.max_tilt`` from +z, or where the roller would cut into the mandrel, are dropped.
+
+    The creases between the branches and the ball are concave edges where the surface normal jumps by
+    arccos(r / node_radius) (44 deg for the default Y, at least 30 deg for any Y): no roller stays normal
+    to the surface across one, and near one it cuts into the other face. The tow of each lane is laid
+    as three courses, branch - node - branch, each ending where the roller ``ROLLER_RADIUS`` just clears
+    the other face; the roller lifts over the crease and comes down on the other side without a cut.
+    Lanes run in increasing k (from the inside of the turn to its outside), so that each pair's last
+    lane ends where the next pair's first lane starts.
+
+    Stage: the branch being laid points along the stage's +x (stage angle -azimuth, minus 2 pi per
+    cycle, as for "wrap", Motion.ARM); over the node the stage turns on by -120 deg in proportion to the
+    angle along the great circle (Motion.BOTH).
+    """
+    w, spacing = layup.course_width, layup.point_spacing
+    r, rn, length, n_ctr = y.branch_radius, y.node_radius, y.branch_length, y.node
+    z = np.array([0.0, 0.0, 1.0])
+    names = list("ABC")
+
+    def admissible(pts: np.ndarray, fr: np.ndarray) -> np.ndarray:
+        on = np.abs(y.query(pts).distance) < 1e-9  # not inside another branch (a hole of the ball)
+        tilt_ok = fr[:, 2, 1] >= np.cos(layup.max_tilt) - 1e-12
+        ok = on & tilt_ok
+        if ok.any():
+            ok[ok] = _roller_fits(y, pts[ok], fr[ok], w)
+        return ok
+
+    def branch_lane(k: str, psi: float, outward: bool) -> Callable[[np.ndarray], tuple[np.ndarray, ...]]:
+        pa, a = y.surface(f"branch_{k}"), y.axis(k)
+
+        def at(s: np.ndarray) -> tuple[np.ndarray, ...]:
+            psi_s = np.full_like(s, psi)
+            nrm = pa.normal(s, psi_s)
+            tangent = np.broadcast_to(a if outward else -a, nrm.shape)
+            return pa.point(s, psi_s), _frames(pa.point(s, psi_s), nrm, tangent)
+        return at
+
+    def node_lane(src: str, dst: str, delta: float) -> tuple[Callable[[np.ndarray], tuple[np.ndarray, ...]], float]:
+        d_s = (y.s0 * y.axis(src) + r * z) / rn
+        d_d = (y.s0 * y.axis(dst) + r * z) / rn
+        u = d_d - (d_s @ d_d) * d_s
+        u /= np.linalg.norm(u)
+        g = np.cross(d_s, u)  # e3 of the great circle: the offset direction
+
+        def at(theta: np.ndarray) -> tuple[np.ndarray, ...]:
+            c = np.cos(theta)[:, None] * d_s + np.sin(theta)[:, None] * u
+            dc = -np.sin(theta)[:, None] * d_s + np.cos(theta)[:, None] * u
+            nrm = np.cos(delta) * c + np.sin(delta) * g
+            pts = n_ctr + rn * nrm
+            return pts, _frames(pts, nrm, dc)
+        return at, float(np.arccos(np.clip(d_s @ d_d, -1, 1)))
+
+    def piece(at: Callable, run: tuple[float, float] | None, rate: float, reverse: bool) -> tuple | None:
+        if run is None or rate * (run[1] - run[0]) < 1e-9:
+            return None
+        t = np.linspace(*run, max(1, int(np.ceil(rate * (run[1] - run[0]) / spacing - 1e-9))) + 1)
+        t = t[::-1] if reverse else t
+        pts, fr = at(t)
+        return t, pts, fr
+
+    def ok_of(at: Callable) -> Callable[[np.ndarray], np.ndarray]:
+        return lambda t: admissible(*at(t))
+
+    def branch_course(key: str, stage: float, psi: float, *, outward: bool) -> _Course | None:
+        if abs(psi) > layup.max_tilt:  # the whole lane leans too far
+            return None
+        at = branch_lane(key, psi, outward)
+        pc = piece(at, _fitting_run(ok_of(at), y.s0, length, spacing / 2, length), 1.0, reverse=not outward)
+        if pc is None:
+            return None
+        nominal = np.tile(y.axis(key) * (1.0 if outward else -1.0), (len(pc[1]), 1))
+        return _Course(pc[1], pc[2], np.full(len(pc[1]), stage), Motion.ARM, nominal)
+
+    def node_course(src: str, dst: str, stage_src: float, delta: float) -> _Course | None:
+        if abs(delta) >= np.pi / 2:  # the offset circles shrink to a point at 90 deg from the great circle
+            return None
+        at, big = node_lane(src, dst, delta)
+        rate = rn * np.cos(delta)  # arc length per radian of the small circle
+        run = _fitting_run(ok_of(at), -0.5 * big, 1.5 * big, spacing / (2 * rate), 0.5 * big)
+        pc = piece(at, run, rate, reverse=False)
+        if pc is None:
+            return None
+        stage = stage_src - (2 * np.pi / 3) * pc[0] / big
+        return _Course(pc[1], pc[2], stage, Motion.BOTH, np.full(pc[1].shape, np.nan))
+
+    out: list[tuple[int, _Course]] = []
+    for cycle in range(layup.cycles):
+        for i in range(3):
+            src, dst = names[i], names[(i + 1) % 3]
+            stage_src = -2 * np.pi * (3 * cycle + i) / 3  # turns the branch being laid to the stage's +x
+            stage_dst = stage_src - 2 * np.pi / 3
+            lanes: dict[int, list[_Course]] = {}
+            for side in (1, -1):
+                for k in itertools.count(0 if side == 1 else -1, side):
+                    courses = [branch_course(src, stage_src, -k * w / r, outward=False),
+                               node_course(src, dst, stage_src, k * w / rn),
+                               branch_course(dst, stage_dst, k * w / r, outward=True)]
+                    courses = [c for c in courses if c is not None]
+                    if not courses:
+                        break
+                    lanes[k] = courses
+            for k in sorted(lanes):
+                out += [(3 * cycle + i, c) for c in lanes[k]]
+    return out
+
+
+# ---------------------------------------------------------------------------------------------------------
 # plan
 # ---------------------------------------------------------------------------------------------------------
 def plan(mandrel: Mandrel, layup: Layup) -> ToolPath:
@@ -855,8 +1034,12 @@ def plan(mandrel: Mandrel, layup: Layup) -> ToolPath:
     elif isinstance(mandrel, Bowl):
         plies = _bowl(mandrel, layup, pattern)
     elif isinstance(mandrel, YShape):
-        plies = _y_wrap(mandrel, layup)
-        ply_angles = (np.pi / 2,) * (3 * layup.cycles)
+        if pattern == "top":
+            plies = _y_top(mandrel, layup)
+            ply_angles = (0.0,) * (3 * layup.cycles)  # along the branch axes
+        else:
+            plies = _y_wrap(mandrel, layup)
+            ply_angles = (np.pi / 2,) * (3 * layup.cycles)
     return _assemble(plies, layup, ply_angles, pattern)
 
 
