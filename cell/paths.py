@@ -842,6 +842,19 @@ def _bridge(y: YShape, src: str, dst: str, s_in: float, *, spacing: float,
 ROLLER_RADIUS = 0.015
 
 
+#: Largest turn of the tool's orientation in the world between neighbouring points of a Y "top" course over
+#: the node [rad]; the decomposition takes a joint step over 15 deg for a branch flip.
+_MAX_TURN = float(np.radians(2.5))
+
+
+def _rz(angle: np.ndarray) -> np.ndarray:
+    """Rotations (N, 3, 3) about z by ``angle`` (N,) [rad]."""
+    c, s = np.cos(angle), np.sin(angle)
+    out = np.zeros((len(angle), 3, 3))
+    out[:, 0, 0], out[:, 0, 1], out[:, 1, 0], out[:, 1, 1], out[:, 2, 2] = c, -s, s, c, 1.0
+    return out
+
+
 def _roller_fits(mandrel: Mandrel, points: np.ndarray, frames: np.ndarray, width: float,
                  radius: float = ROLLER_RADIUS) -> np.ndarray:
     """True (N,) where the roller touching the surface at a point stays out of the mandrel.
@@ -937,7 +950,8 @@ def _y_top(y: YShape, layup: Layup) -> list[tuple[int, _Course]]:
             return pa.point(s, psi_s), _frames(pa.point(s, psi_s), nrm, tangent)
         return at
 
-    def node_lane(src: str, dst: str, delta: float) -> tuple[Callable[[np.ndarray], tuple[np.ndarray, ...]], float]:
+    def node_lane(src: str, dst: str, delta: float) -> tuple[Callable[[np.ndarray], tuple[np.ndarray, ...]], float,
+                                                             float]:
         d_s = (y.s0 * y.axis(src) + r * z) / rn
         d_d = (y.s0 * y.axis(dst) + r * z) / rn
         u = d_d - (d_s @ d_d) * d_s
@@ -950,7 +964,12 @@ def _y_top(y: YShape, layup: Layup) -> list[tuple[int, _Course]]:
             nrm = np.cos(delta) * c + np.sin(delta) * g
             pts = n_ctr + rn * nrm
             return pts, _frames(pts, nrm, dc)
-        return at, float(np.arccos(np.clip(d_s @ d_d, -1, 1)))
+        big = float(np.arccos(np.clip(d_s @ d_d, -1, 1)))
+        c_mid = np.cos(big / 2) * d_s + np.sin(big / 2) * u
+        # How far the lane lies beyond the pole (+z), seen from the great circle's middle [rad].
+        pole = float(np.arctan2(z @ g, z @ c_mid))
+        past_pole = (delta - pole) * np.sign(pole)
+        return at, big, past_pole
 
     def piece(at: Callable, run: tuple[float, float] | None, rate: float, reverse: bool) -> tuple | None:
         if run is None or rate * (run[1] - run[0]) < 1e-9:
@@ -973,17 +992,26 @@ def _y_top(y: YShape, layup: Layup) -> list[tuple[int, _Course]]:
         nominal = np.tile(y.axis(key) * (1.0 if outward else -1.0), (len(pc[1]), 1))
         return _Course(pc[1], pc[2], np.full(len(pc[1]), stage), Motion.ARM, nominal)
 
-    def node_course(src: str, dst: str, stage_src: float, delta: float) -> _Course | None:
-        if abs(delta) >= np.pi / 2:  # the offset circles shrink to a point at 90 deg from the great circle
+    def node_course(src: str, dst: str, stage_src: float, turn: float, delta: float) -> _Course | None:
+        at, big, past_pole = node_lane(src, dst, delta)
+        if past_pole > w / (2 * rn):
             return None
-        at, big = node_lane(src, dst, delta)
         rate = rn * np.cos(delta)  # arc length per radian of the small circle
         run = _fitting_run(ok_of(at), -0.5 * big, 1.5 * big, spacing / (2 * rate), 0.5 * big)
-        pc = piece(at, run, rate, reverse=False)
-        if pc is None:
+        if run is None or rate * (run[1] - run[0]) < 1e-9:
             return None
-        stage = stage_src - (2 * np.pi / 3) * pc[0] / big
-        return _Course(pc[1], pc[2], stage, Motion.BOTH, np.full(pc[1].shape, np.nan))
+        # Points no farther apart than the spacing nor than _MAX_TURN of the tool's orientation in the world
+        # (the mandrel frame turned by the stage), which can turn fast here while the roller hardly moves.
+        fine = np.linspace(*run, 257)
+        _, fr = at(fine)
+        world = np.einsum("nij,njk->nik", _rz(stage_src + turn * fine / big), fr)
+        rel = np.einsum("nji,njk->nik", world[:-1], world[1:])
+        angle = np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1))
+        measure = np.r_[0.0, np.cumsum(rate * np.diff(fine) / spacing + angle / _MAX_TURN)]
+        n = max(1, int(np.ceil(measure[-1] - 1e-9)))
+        t = np.interp(np.linspace(0, measure[-1], n + 1), measure, fine)
+        pts, fr = at(t)
+        return _Course(pts, fr, stage_src + turn * t / big, Motion.BOTH, np.full(pts.shape, np.nan))
 
     out: list[tuple[int, _Course]] = []
     for cycle in range(layup.cycles):
@@ -995,7 +1023,7 @@ def _y_top(y: YShape, layup: Layup) -> list[tuple[int, _Course]]:
             for side in (1, -1):
                 for k in itertools.count(0 if side == 1 else -1, side):
                     courses = [branch_course(src, stage_src, -k * w / r, outward=False),
-                               node_course(src, dst, stage_src, k * w / rn),
+                               node_course(src, dst, stage_src, stage_dst - stage_src, k * w / rn),
                                branch_course(dst, stage_dst, k * w / r, outward=True)]
                     courses = [c for c in courses if c is not None]
                     if not courses:
