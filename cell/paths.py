@@ -11,7 +11,6 @@ fibre-angle deviation, point spacing and cut/restart counts.
 from __future__ import annotations
 
 import hashlib
-import itertools
 import json
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -918,14 +917,18 @@ def _y_top(y: YShape, layup: Layup) -> list[tuple[int, _Course]]:
     The creases between the branches and the ball are concave edges where the surface normal jumps by
     arccos(r / node_radius) (44 deg for the default Y, at least 30 deg for any Y): no roller stays normal
     to the surface across one, and near one it cuts into the other face. The tow of each lane is laid
-    as three courses, branch - node - branch, each ending where the roller ``ROLLER_RADIUS`` just clears
+    as three courses, branch - node - branch, each ending where the roller (`ROLLER_RADIUS`) just clears
     the other face; the roller lifts over the crease and comes down on the other side without a cut.
-    Lanes run in increasing k (from the inside of the turn to its outside), so that each pair's last
-    lane ends where the next pair's first lane starts.
+    A lane that reaches neither branch is not laid (it would be a short tow of its own, cut at both
+    ends), nor is a node lane more than half a course width beyond the pole: there the ball faces away
+    from both branches of the pair. Lanes run in increasing k, from the inside of the turn (the crotch)
+    to its outside, so that a pair's last lane ends on its second branch where the next pair's first
+    lane starts when both reach the free end.
 
     Stage: the branch being laid points along the stage's +x (stage angle -azimuth, minus 2 pi per
     cycle, as for "wrap", Motion.ARM); over the node the stage turns on by -120 deg in proportion to the
-    angle along the great circle (Motion.BOTH).
+    angle along the great circle (Motion.BOTH), and the points are closer together there so that the
+    tool's orientation in the world turns by at most `_MAX_TURN` between them.
     """
     w, spacing = layup.course_width, layup.point_spacing
     r, rn, length, n_ctr = y.branch_radius, y.node_radius, y.branch_length, y.node
@@ -944,10 +947,8 @@ def _y_top(y: YShape, layup: Layup) -> list[tuple[int, _Course]]:
         pa, a = y.surface(f"branch_{k}"), y.axis(k)
 
         def at(s: np.ndarray) -> tuple[np.ndarray, ...]:
-            psi_s = np.full_like(s, psi)
-            nrm = pa.normal(s, psi_s)
-            tangent = np.broadcast_to(a if outward else -a, nrm.shape)
-            return pa.point(s, psi_s), _frames(pa.point(s, psi_s), nrm, tangent)
+            pts, nrm = pa.point(s, np.full_like(s, psi)), pa.normal(s, np.full_like(s, psi))
+            return pts, _frames(pts, nrm, np.broadcast_to(a if outward else -a, nrm.shape))
         return at
 
     def node_lane(src: str, dst: str, delta: float) -> tuple[Callable[[np.ndarray], tuple[np.ndarray, ...]], float,
@@ -993,6 +994,8 @@ def _y_top(y: YShape, layup: Layup) -> list[tuple[int, _Course]]:
         return _Course(pc[1], pc[2], np.full(len(pc[1]), stage), Motion.ARM, nominal)
 
     def node_course(src: str, dst: str, stage_src: float, turn: float, delta: float) -> _Course | None:
+        if abs(delta) >= np.pi / 2:  # the offset circles shrink to a point 90 deg from the great circle
+            return None
         at, big, past_pole = node_lane(src, dst, delta)
         if past_pole > w / (2 * rn):
             return None
@@ -1013,24 +1016,20 @@ def _y_top(y: YShape, layup: Layup) -> list[tuple[int, _Course]]:
         pts, fr = at(t)
         return _Course(pts, fr, stage_src + turn * t / big, Motion.BOTH, np.full(pts.shape, np.nan))
 
+    # Lanes beyond these lean more than 180 deg on a branch or 90 deg from the great circle on the ball.
+    lanes = int(np.ceil(np.pi * max(r, rn / 2) / w))
     out: list[tuple[int, _Course]] = []
     for cycle in range(layup.cycles):
         for i in range(3):
             src, dst = names[i], names[(i + 1) % 3]
             stage_src = -2 * np.pi * (3 * cycle + i) / 3  # turns the branch being laid to the stage's +x
             stage_dst = stage_src - 2 * np.pi / 3
-            lanes: dict[int, list[_Course]] = {}
-            for side in (1, -1):
-                for k in itertools.count(0 if side == 1 else -1, side):
-                    courses = [branch_course(src, stage_src, -k * w / r, outward=False),
-                               node_course(src, dst, stage_src, stage_dst - stage_src, k * w / rn),
-                               branch_course(dst, stage_dst, k * w / r, outward=True)]
-                    courses = [c for c in courses if c is not None]
-                    if not courses:
-                        break
-                    lanes[k] = courses
-            for k in sorted(lanes):
-                out += [(3 * cycle + i, c) for c in lanes[k]]
+            for k in range(-lanes, lanes + 1):
+                courses = [branch_course(src, stage_src, -k * w / r, outward=False),
+                           node_course(src, dst, stage_src, stage_dst - stage_src, k * w / rn),
+                           branch_course(dst, stage_dst, k * w / r, outward=True)]
+                if courses[0] is not None or courses[2] is not None:
+                    out += [(3 * cycle + i, c) for c in courses if c is not None]
     return out
 
 
