@@ -77,16 +77,18 @@ class ToolPath:
               +phi, e3 toward the pole), stage_angle = -phi runs 0 -> -2 pi;
             - BOTH (bowl spirals): stage_angle = -phi as for STAGE while the point also moves along the
               meridian; Y-shape: on branch k (azimuth a_k) stage_angle = -a_k - 2 pi * cycle (ARM), so the
-              branch being wrapped always points along +x, and over the node it runs on by -120 deg
-              (BOTH) while the point stays near azimuth 0.
-            It is continuous (unwrapped) along a course and, for the Y wrap, across courses.
+              branch being wrapped ("wrap") or laid along its top ("top") always points along +x, and over
+              the node it runs on by -120 deg (BOTH) while the point stays near azimuth 0.
+            It is continuous (unwrapped) along a course and, for the Y wrap, across courses; the Y top's
+            stage angle changes between the courses of one tow only by the turn over the roller's lift.
         motion: `Motion` (M,) of each point's segment: ARM, STAGE or BOTH.
         nominal: Nominal fibre direction (M, 3) at each point, a unit tangent from the ply definition
             (NaN on transitions that have none); the fibre-angle deviation is measured against it.
         tows: Tows per course.
         tow_width: Width of one tow [m].
         ply_angles: Nominal angle of each ply [rad] (about the mandrel z from +x for parallel courses;
-            pi/2 for hoop-like courses, measured from the meridian or branch axis).
+            pi/2 for hoop-like courses, measured from the meridian or branch axis; 0 for the Y top,
+            along the branch axes).
         pattern: The pattern that made the program.
         min_steering_radius: Smallest allowed in-plane (geodesic) steering radius [m].
     """
@@ -221,8 +223,8 @@ class Layup:
         tows: Tows per course; the course width is tows x tow_width.
         plies: Nominal ply angles [rad], one ply each. For parallel courses (plate, mesh, bowl flange in
             "meridian") the angle of the course direction about the mandrel z from +x; the stage turns
-            the mandrel by -angle. Circles and spirals are laid the same whatever the angle; the Y wrap
-            ignores ``plies`` (its layers are A->B, B->C, C->A per cycle).
+            the mandrel by -angle. Circles and spirals are laid the same whatever the angle; the Y
+            patterns ignore ``plies`` (their layers are A->B, B->C, C->A per cycle).
         pattern: "parallel" (plate, mesh), "meridian" | "hoop" | "helical" (bowl), "wrap" | "top"
             (Y-shape), or "auto" for the mandrel's first pattern in `PATTERNS`.
         point_spacing: Largest distance between neighbouring points along a course [m].
@@ -860,8 +862,9 @@ def _roller_fits(mandrel: Mandrel, points: np.ndarray, frames: np.ndarray, width
 
     The roller is a solid cylinder of ``radius`` and ``width`` [m] whose axis is along e3 and whose contact
     line runs through the point along e3 (its centre at point + radius e2). It is sampled on its axis and
-    on the polygon of 36 sides circumscribing its rim in five planes across its width, so a roller that
-    passes cuts into the mandrel by less than radius (1 / cos 5 deg - 1) = 0.4 % of its radius.
+    at the corners of the 36-gon circumscribing its rim in five planes across its width: that finds any cut
+    by a flat face, and can miss one of up to (radius tan 5 deg)^2 / (2 R) by a convex face of radius R
+    (0.03 mm for the 15 mm roller on the default Y's ball).
     """
     phi = np.linspace(0.0, 2 * np.pi, 36, endpoint=False)
     rim = radius / np.cos(np.pi / 36)
@@ -927,8 +930,8 @@ def _y_top(y: YShape, layup: Layup) -> list[tuple[int, _Course]]:
 
     Stage: the branch being laid points along the stage's +x (stage angle -azimuth, minus 2 pi per
     cycle, as for "wrap", Motion.ARM); over the node the stage turns on by -120 deg in proportion to the
-    angle along the great circle (Motion.BOTH), and the points are closer together there so that the
-    tool's orientation in the world turns by at most `_MAX_TURN` between them.
+    angle along the great circle between the two crease tops (Motion.BOTH), and the points are closer
+    together there so that the tool's orientation in the world turns by at most `_MAX_TURN` between them.
     """
     w, spacing = layup.course_width, layup.point_spacing
     r, rn, length, n_ctr = y.branch_radius, y.node_radius, y.branch_length, y.node
@@ -1007,14 +1010,18 @@ def _y_top(y: YShape, layup: Layup) -> list[tuple[int, _Course]]:
         # (the mandrel frame turned by the stage), which can turn fast here while the roller hardly moves.
         fine = np.linspace(*run, 257)
         _, fr = at(fine)
-        world = np.einsum("nij,njk->nik", _rz(stage_src + turn * fine / big), fr)
+        # The stage turns with the angle along the great circle, holding still where a lane runs on past it.
+        def stage(t: np.ndarray) -> np.ndarray:
+            return stage_src + turn * np.clip(t / big, 0.0, 1.0)
+
+        world = np.einsum("nij,njk->nik", _rz(stage(fine)), fr)
         rel = np.einsum("nji,njk->nik", world[:-1], world[1:])
         angle = np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1))
         measure = np.r_[0.0, np.cumsum(rate * np.diff(fine) / spacing + angle / _MAX_TURN)]
         n = max(1, int(np.ceil(measure[-1] - 1e-9)))
         t = np.interp(np.linspace(0, measure[-1], n + 1), measure, fine)
         pts, fr = at(t)
-        return _Course(pts, fr, stage_src + turn * t / big, Motion.BOTH, np.full(pts.shape, np.nan))
+        return _Course(pts, fr, stage(t), Motion.BOTH, np.full(pts.shape, np.nan))
 
     # Lanes beyond these lean more than 180 deg on a branch or 90 deg from the great circle on the ball.
     lanes = int(np.ceil(np.pi * max(r, rn / 2) / w))
@@ -1043,7 +1050,9 @@ def plan(mandrel: Mandrel, layup: Layup) -> ToolPath:
     Bowl: per ply, the flange courses then the dome: "meridian" (the paper's: parallel flange courses,
     then dome circles at meridian points one course width apart, each a full stage turn), "hoop"
     (concentric flange circles, then the same dome circles) or "helical" (a flange spiral, then a dome
-    spiral). Y-shape: "wrap", A->B, B->C, C->A without cutting, ``layup.cycles`` times.
+    spiral). Y-shape: "wrap", A->B, B->C, C->A without cutting, ``layup.cycles`` times, wound round the
+    branches; or "top", the same pairs along the tops of the branches and over the node, pressed from above
+    (each tow laid in three courses, the roller lifting over the concave branch-node creases).
 
     Raises:
         ConfigError: The pattern does not apply to this mandrel.

@@ -306,7 +306,8 @@ def test_cell_plan_writes_the_program_and_its_quality(tmp_path, name, capsys) ->
     assert ToolPath.load(out / "path.csv").digest() == report["digest"]
     assert ToolPath.load(out / "path.npz").digest() == report["digest"]
     assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no temporary folders left
-    assert report["quality"]["coverage_pct"] > 75
+    # The Y "top" scenario lays one lane along the top of each pair of branches: a band, not the surface.
+    assert report["quality"]["coverage_pct"] > (5 if name == "y_shape" else 75)
 
 
 def test_cell_plan_leaves_nothing_on_error(tmp_path) -> None:
