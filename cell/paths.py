@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from enum import IntEnum
 from pathlib import Path
@@ -45,7 +45,7 @@ class Motion(IntEnum):
 PATTERNS: dict[str, tuple[str, ...]] = {
     "plane": ("parallel",),
     "bowl": ("meridian", "hoop", "helical"),
-    "y_shape": ("wrap",),
+    "y_shape": ("wrap", "top"),
     "mesh": ("parallel",),
 }
 
@@ -77,16 +77,18 @@ class ToolPath:
               +phi, e3 toward the pole), stage_angle = -phi runs 0 -> -2 pi;
             - BOTH (bowl spirals): stage_angle = -phi as for STAGE while the point also moves along the
               meridian; Y-shape: on branch k (azimuth a_k) stage_angle = -a_k - 2 pi * cycle (ARM), so the
-              branch being wrapped always points along +x, and over the node it runs on by -120 deg
-              (BOTH) while the point stays near azimuth 0.
-            It is continuous (unwrapped) along a course and, for the Y wrap, across courses.
+              branch being wrapped ("wrap") or laid along its top ("top") always points along +x, and over
+              the node it runs on by -120 deg (BOTH) while the point stays near azimuth 0.
+            It is continuous (unwrapped) along a course and, for the Y wrap, across courses; the Y top's
+            stage angle changes between the courses of one tow only by the turn over the roller's lift.
         motion: `Motion` (M,) of each point's segment: ARM, STAGE or BOTH.
         nominal: Nominal fibre direction (M, 3) at each point, a unit tangent from the ply definition
             (NaN on transitions that have none); the fibre-angle deviation is measured against it.
         tows: Tows per course.
         tow_width: Width of one tow [m].
         ply_angles: Nominal angle of each ply [rad] (about the mandrel z from +x for parallel courses;
-            pi/2 for hoop-like courses, measured from the meridian or branch axis).
+            pi/2 for hoop-like courses, measured from the meridian or branch axis; 0 for the Y top,
+            along the branch axes).
         pattern: The pattern that made the program.
         min_steering_radius: Smallest allowed in-plane (geodesic) steering radius [m].
     """
@@ -221,17 +223,19 @@ class Layup:
         tows: Tows per course; the course width is tows x tow_width.
         plies: Nominal ply angles [rad], one ply each. For parallel courses (plate, mesh, bowl flange in
             "meridian") the angle of the course direction about the mandrel z from +x; the stage turns
-            the mandrel by -angle. Circles and spirals are laid the same whatever the angle; the Y wrap
-            ignores ``plies`` (its layers are A->B, B->C, C->A per cycle).
-        pattern: "parallel" (plate, mesh), "meridian" | "hoop" | "helical" (bowl), "wrap" (Y-shape), or
-            "auto" for the mandrel's first pattern in `PATTERNS`.
+            the mandrel by -angle. Circles and spirals are laid the same whatever the angle; the Y
+            patterns ignore ``plies`` (their layers are A->B, B->C, C->A per cycle).
+        pattern: "parallel" (plate, mesh), "meridian" | "hoop" | "helical" (bowl), "wrap" | "top"
+            (Y-shape), or "auto" for the mandrel's first pattern in `PATTERNS`.
         point_spacing: Largest distance between neighbouring points along a course [m].
         min_steering_radius: Smallest allowed geodesic steering radius [m] (~1350 mm for 1/4 in tows).
         start: "edge" puts the first parallel course half a course width inside the surface's extreme
             in the offset direction and offsets one way (a surface narrower than a course gets one course
             through its middle); "centre" starts through the centroid and offsets both ways.
-        cycles: Y-shape wrap cycles (A->B, B->C, C->A each).
+        cycles: Y-shape cycles (A->B, B->C, C->A each), "wrap" and "top".
         step: Marching step of the along-surface offsets [m] (default: a quarter of the course width).
+        max_tilt: Largest angle between the surface normal and the mandrel's +z at a course point [rad]
+            (Y "top": points past it are dropped, so the head presses from above).
     """
 
     tow_width: float = 6.35e-3
@@ -243,6 +247,7 @@ class Layup:
     start: str = "edge"
     cycles: int = 1
     step: float | None = None
+    max_tilt: float = float(np.radians(60.0))
 
     def __post_init__(self) -> None:
         for name in ("tow_width", "point_spacing", "min_steering_radius"):
@@ -262,6 +267,8 @@ class Layup:
             raise ConfigError(None, "start", self.start, '"edge" or "centre"')
         if self.step is not None and not (np.isfinite(self.step) and self.step > 0):
             raise ConfigError(None, "step", self.step, "a finite value > 0 or None")
+        if not (np.isfinite(self.max_tilt) and 0 < self.max_tilt <= np.pi):
+            raise ConfigError(None, "max_tilt", self.max_tilt, "an angle in (0, pi] [rad]")
 
     @property
     def course_width(self) -> float:
@@ -279,6 +286,7 @@ LAYUP_KEYS: dict[str, tuple[str, float, str]] = {
     "start": ("start", 1, "string"),
     "cycles": ("cycles", 1, "integer"),
     "step_mm": ("step", 1e-3, "number"),
+    "max_tilt_deg": ("max_tilt", float(np.pi / 180), "number"),
 }
 
 
@@ -828,6 +836,211 @@ def _bridge(y: YShape, src: str, dst: str, s_in: float, *, spacing: float,
 
 
 # ---------------------------------------------------------------------------------------------------------
+# Y-shape "top": along the branch tops and over the node, pressed from above
+# ---------------------------------------------------------------------------------------------------------
+#: Radius of the compaction roller [m] (`models/afp_head`, `cell.workcell.ROLLER_RADIUS`). The Y's creases are
+#: concave, so the "top" courses stop where the roller would cut into the mandrel beside its contact line.
+ROLLER_RADIUS = 0.015
+
+
+#: Largest turn of the tool's orientation in the world between neighbouring points of a Y "top" course over
+#: the node [rad]; the decomposition takes a joint step over 15 deg for a branch flip.
+_MAX_TURN = float(np.radians(2.5))
+
+
+def _rz(angle: np.ndarray) -> np.ndarray:
+    """Rotations (N, 3, 3) about z by ``angle`` (N,) [rad]."""
+    c, s = np.cos(angle), np.sin(angle)
+    out = np.zeros((len(angle), 3, 3))
+    out[:, 0, 0], out[:, 0, 1], out[:, 1, 0], out[:, 1, 1], out[:, 2, 2] = c, -s, s, c, 1.0
+    return out
+
+
+def _roller_fits(mandrel: Mandrel, points: np.ndarray, frames: np.ndarray, width: float,
+                 radius: float = ROLLER_RADIUS) -> np.ndarray:
+    """True (N,) where the roller touching the surface at a point stays out of the mandrel.
+
+    The roller is a solid cylinder of ``radius`` and ``width`` [m] whose axis is along e3 and whose contact
+    line runs through the point along e3 (its centre at point + radius e2). It is sampled on its axis and
+    at the corners of the 36-gon circumscribing its rim in five planes across its width: that finds any cut
+    by a flat face, and can miss one of up to (radius tan 5 deg)^2 / (2 R) by a convex face of radius R
+    (0.03 mm for the 15 mm roller on the default Y's ball).
+    """
+    phi = np.linspace(0.0, 2 * np.pi, 36, endpoint=False)
+    rim = radius / np.cos(np.pi / 36)
+    u = np.linspace(-width / 2, width / 2, 5)
+    ff, uu = (g.ravel() for g in np.meshgrid(phi, u, indexing="ij"))
+    # (e1, e2, e3) components: the contact line is phi = 0 (exactly on the surface, not at the vertex radius).
+    local = np.vstack([np.column_stack([np.where(ff == 0, 0.0, rim * np.sin(ff)),
+                                        radius - np.where(ff == 0, radius, rim * np.cos(ff)), uu]),
+                       np.column_stack([np.zeros_like(u), np.full_like(u, radius), u])])
+    world = points[:, None, :] + np.einsum("nij,sj->nsi", frames, local)
+    return mandrel.clearance(world.reshape(-1, 3)).reshape(len(points), -1).min(axis=1) >= -1e-9
+
+
+def _fitting_run(ok: Callable[[np.ndarray], np.ndarray], t0: float, t1: float, step: float,
+                 keep: float) -> tuple[float, float] | None:
+    """The interval of t in [t0, t1] around ``keep`` on which ``ok(t)`` holds (None if it fails there).
+
+    ``ok`` is sampled every ``step`` (a failure shorter than that is not seen); the ends are then located
+    by three rounds of 16-fold sectioning, to 16^-3 (2.4e-4) of a step.
+    """
+    t = np.linspace(t0, t1, max(2, int(np.ceil((t1 - t0) / step)) + 1))
+    good = ok(t)
+    i = int(np.argmin(np.abs(t - keep)))
+    if not good[i]:
+        return None
+    bad = np.flatnonzero(~good)
+    lo, hi = bad[bad < i].max(initial=-1) + 1, bad[bad > i].min(initial=len(t)) - 1
+
+    def refine(inside: float, outside: float) -> float:
+        for _ in range(3):
+            probe = np.linspace(inside, outside, 17)
+            fails = np.flatnonzero(~ok(probe[1:-1]))
+            first = int(fails[0]) + 1 if len(fails) else 16
+            inside, outside = probe[first - 1], probe[first]
+        return float(inside)
+
+    start = refine(t[lo], t[lo - 1]) if lo > 0 else float(t[lo])
+    end = refine(t[hi], t[hi + 1]) if hi < len(t) - 1 else float(t[hi])
+    return start, end
+
+
+def _y_top(y: YShape, layup: Layup) -> list[tuple[int, _Course]]:
+    """Y-shape: A->B, B->C, C->A along the tops of the branches and over the node (pattern "top").
+
+    The tow of a pair runs along the top line of its first branch (psi = 0 on the branch cylinder, the
+    normal +z) from the free end towards the node, over the node's upper surface on the great circle
+    through the two branches' top crease points (a geodesic of the ball), and out along the top of the
+    second branch to its free end. Neighbouring lanes are the paper's offsets by one course width along
+    e3, exact here: psi -/+ k w / r on a cylinder (its cut normal to the course is a circle) and the small
+    circle k w / node_radius from the great circle on the ball. Points where the normal leans more than
+    ``layup.max_tilt`` from +z, or where the roller would cut into the mandrel, are dropped.
+
+    The creases between the branches and the ball are concave edges where the surface normal jumps by
+    arccos(r / node_radius) (44 deg for the default Y, at least 30 deg for any Y): no roller stays normal
+    to the surface across one, and near one it cuts into the other face. The tow of each lane is laid
+    as three courses, branch - node - branch, each ending where the roller (`ROLLER_RADIUS`) just clears
+    the other face; the roller lifts over the crease and comes down on the other side without a cut.
+    A lane that reaches neither branch is not laid (it would be a short tow of its own, cut at both
+    ends), nor is a node lane more than half a course width beyond the pole: there the ball faces away
+    from both branches of the pair. Lanes run in increasing k, from the inside of the turn (the crotch)
+    to its outside, so that a pair's last lane ends on its second branch where the next pair's first
+    lane starts when both reach the free end.
+
+    Stage: the branch being laid points along the stage's +x (stage angle -azimuth, minus 2 pi per
+    cycle, as for "wrap", Motion.ARM); over the node the stage turns on by -120 deg in proportion to the
+    angle along the great circle between the two crease tops (Motion.BOTH), and the points are closer
+    together there so that the tool's orientation in the world turns by at most `_MAX_TURN` between them.
+    """
+    w, spacing = layup.course_width, layup.point_spacing
+    r, rn, length, n_ctr = y.branch_radius, y.node_radius, y.branch_length, y.node
+    z = np.array([0.0, 0.0, 1.0])
+    names = list("ABC")
+
+    def admissible(pts: np.ndarray, fr: np.ndarray) -> np.ndarray:
+        on = np.abs(y.query(pts).distance) < 1e-9  # not inside another branch (a hole of the ball)
+        tilt_ok = fr[:, 2, 1] >= np.cos(layup.max_tilt) - 1e-12
+        ok = on & tilt_ok
+        if ok.any():
+            ok[ok] = _roller_fits(y, pts[ok], fr[ok], w)
+        return ok
+
+    def branch_lane(k: str, psi: float, outward: bool) -> Callable[[np.ndarray], tuple[np.ndarray, ...]]:
+        pa, a = y.surface(f"branch_{k}"), y.axis(k)
+
+        def at(s: np.ndarray) -> tuple[np.ndarray, ...]:
+            pts, nrm = pa.point(s, np.full_like(s, psi)), pa.normal(s, np.full_like(s, psi))
+            return pts, _frames(pts, nrm, np.broadcast_to(a if outward else -a, nrm.shape))
+        return at
+
+    def node_lane(src: str, dst: str, delta: float) -> tuple[Callable[[np.ndarray], tuple[np.ndarray, ...]], float,
+                                                             float]:
+        d_s = (y.s0 * y.axis(src) + r * z) / rn
+        d_d = (y.s0 * y.axis(dst) + r * z) / rn
+        u = d_d - (d_s @ d_d) * d_s
+        u /= np.linalg.norm(u)
+        g = np.cross(d_s, u)  # e3 of the great circle: the offset direction
+
+        def at(theta: np.ndarray) -> tuple[np.ndarray, ...]:
+            c = np.cos(theta)[:, None] * d_s + np.sin(theta)[:, None] * u
+            dc = -np.sin(theta)[:, None] * d_s + np.cos(theta)[:, None] * u
+            nrm = np.cos(delta) * c + np.sin(delta) * g
+            pts = n_ctr + rn * nrm
+            return pts, _frames(pts, nrm, dc)
+        big = float(np.arccos(np.clip(d_s @ d_d, -1, 1)))
+        c_mid = np.cos(big / 2) * d_s + np.sin(big / 2) * u
+        # How far the lane lies beyond the pole (+z), seen from the great circle's middle [rad].
+        pole = float(np.arctan2(z @ g, z @ c_mid))
+        past_pole = (delta - pole) * np.sign(pole)
+        return at, big, past_pole
+
+    def piece(at: Callable, run: tuple[float, float] | None, rate: float, reverse: bool) -> tuple | None:
+        if run is None or rate * (run[1] - run[0]) < 1e-9:
+            return None
+        t = np.linspace(*run, max(1, int(np.ceil(rate * (run[1] - run[0]) / spacing - 1e-9))) + 1)
+        t = t[::-1] if reverse else t
+        pts, fr = at(t)
+        return t, pts, fr
+
+    def ok_of(at: Callable) -> Callable[[np.ndarray], np.ndarray]:
+        return lambda t: admissible(*at(t))
+
+    def branch_course(key: str, stage: float, psi: float, *, outward: bool) -> _Course | None:
+        if abs(psi) > layup.max_tilt:  # the whole lane leans too far
+            return None
+        at = branch_lane(key, psi, outward)
+        pc = piece(at, _fitting_run(ok_of(at), y.s0, length, spacing / 2, length), 1.0, reverse=not outward)
+        if pc is None:
+            return None
+        nominal = np.tile(y.axis(key) * (1.0 if outward else -1.0), (len(pc[1]), 1))
+        return _Course(pc[1], pc[2], np.full(len(pc[1]), stage), Motion.ARM, nominal)
+
+    def node_course(src: str, dst: str, stage_src: float, turn: float, delta: float) -> _Course | None:
+        if abs(delta) >= np.pi / 2:  # the offset circles shrink to a point 90 deg from the great circle
+            return None
+        at, big, past_pole = node_lane(src, dst, delta)
+        if past_pole > w / (2 * rn):
+            return None
+        rate = rn * np.cos(delta)  # arc length per radian of the small circle
+        run = _fitting_run(ok_of(at), -0.5 * big, 1.5 * big, spacing / (2 * rate), 0.5 * big)
+        if run is None or rate * (run[1] - run[0]) < 1e-9:
+            return None
+        # Points no farther apart than the spacing nor than _MAX_TURN of the tool's orientation in the world
+        # (the mandrel frame turned by the stage), which can turn fast here while the roller hardly moves.
+        fine = np.linspace(*run, 257)
+        _, fr = at(fine)
+        # The stage turns with the angle along the great circle, holding still where a lane runs on past it.
+        def stage(t: np.ndarray) -> np.ndarray:
+            return stage_src + turn * np.clip(t / big, 0.0, 1.0)
+
+        world = np.einsum("nij,njk->nik", _rz(stage(fine)), fr)
+        rel = np.einsum("nji,njk->nik", world[:-1], world[1:])
+        angle = np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1))
+        measure = np.r_[0.0, np.cumsum(rate * np.diff(fine) / spacing + angle / _MAX_TURN)]
+        n = max(1, int(np.ceil(measure[-1] - 1e-9)))
+        t = np.interp(np.linspace(0, measure[-1], n + 1), measure, fine)
+        pts, fr = at(t)
+        return _Course(pts, fr, stage(t), Motion.BOTH, np.full(pts.shape, np.nan))
+
+    # Lanes beyond these lean more than 180 deg on a branch or 90 deg from the great circle on the ball.
+    lanes = int(np.ceil(np.pi * max(r, rn / 2) / w))
+    out: list[tuple[int, _Course]] = []
+    for cycle in range(layup.cycles):
+        for i in range(3):
+            src, dst = names[i], names[(i + 1) % 3]
+            stage_src = -2 * np.pi * (3 * cycle + i) / 3  # turns the branch being laid to the stage's +x
+            stage_dst = stage_src - 2 * np.pi / 3
+            for k in range(-lanes, lanes + 1):
+                courses = [branch_course(src, stage_src, -k * w / r, outward=False),
+                           node_course(src, dst, stage_src, stage_dst - stage_src, k * w / rn),
+                           branch_course(dst, stage_dst, k * w / r, outward=True)]
+                if courses[0] is not None or courses[2] is not None:
+                    out += [(3 * cycle + i, c) for c in courses if c is not None]
+    return out
+
+
+# ---------------------------------------------------------------------------------------------------------
 # plan
 # ---------------------------------------------------------------------------------------------------------
 def plan(mandrel: Mandrel, layup: Layup) -> ToolPath:
@@ -837,7 +1050,9 @@ def plan(mandrel: Mandrel, layup: Layup) -> ToolPath:
     Bowl: per ply, the flange courses then the dome: "meridian" (the paper's: parallel flange courses,
     then dome circles at meridian points one course width apart, each a full stage turn), "hoop"
     (concentric flange circles, then the same dome circles) or "helical" (a flange spiral, then a dome
-    spiral). Y-shape: "wrap", A->B, B->C, C->A without cutting, ``layup.cycles`` times.
+    spiral). Y-shape: "wrap", A->B, B->C, C->A without cutting, ``layup.cycles`` times, wound round the
+    branches; or "top", the same pairs along the tops of the branches and over the node, pressed from above
+    (each tow laid in three courses, the roller lifting over the concave branch-node creases).
 
     Raises:
         ConfigError: The pattern does not apply to this mandrel.
@@ -855,8 +1070,12 @@ def plan(mandrel: Mandrel, layup: Layup) -> ToolPath:
     elif isinstance(mandrel, Bowl):
         plies = _bowl(mandrel, layup, pattern)
     elif isinstance(mandrel, YShape):
-        plies = _y_wrap(mandrel, layup)
-        ply_angles = (np.pi / 2,) * (3 * layup.cycles)
+        if pattern == "top":
+            plies = _y_top(mandrel, layup)
+            ply_angles = (0.0,) * (3 * layup.cycles)  # along the branch axes
+        else:
+            plies = _y_wrap(mandrel, layup)
+            ply_angles = (np.pi / 2,) * (3 * layup.cycles)
     return _assemble(plies, layup, ply_angles, pattern)
 
 
