@@ -26,6 +26,7 @@ from cell.errors import ConfigError, ShapeError
 from cell.mandrels import Bowl, Mandrel, MeshMandrel, Plate, YShape
 from cell.mandrels.meshing import chain_segments
 from cell.mandrels.patches import Patch
+from cell.workcell import ROLLER_RADIUS  # the head's roller: the Y "top" courses keep it clear of the creases
 
 
 class Motion(IntEnum):
@@ -838,9 +839,6 @@ def _bridge(y: YShape, src: str, dst: str, s_in: float, *, spacing: float,
 # ---------------------------------------------------------------------------------------------------------
 # Y-shape "top": along the branch tops and over the node, pressed from above
 # ---------------------------------------------------------------------------------------------------------
-#: Radius of the compaction roller [m] (`models/afp_head`, `cell.workcell.ROLLER_RADIUS`). The Y's creases are
-#: concave, so the "top" courses stop where the roller would cut into the mandrel beside its contact line.
-ROLLER_RADIUS = 0.015
 
 
 #: Largest turn of the tool's orientation in the world between neighbouring points of a Y "top" course over

@@ -54,7 +54,7 @@ def test_bowl_meets_the_goals(bowl_run):
     assert np.abs(log["q_actual"] - log["q_target"]).max() < np.deg2rad(1.0)
 
 
-@pytest.mark.parametrize("name", ["plane", "mesh"])
+@pytest.mark.parametrize("name", ["plane", "mesh", "y_shape"])
 def test_other_bundled_scenarios_meet_the_goals(name, tmp_path):
     out = tmp_path / name
     assert main(["run", str(SCENARIOS / f"{name}.toml"), "--out", str(out)]) == 0
