@@ -12,6 +12,7 @@ from cell.errors import CellError
 #: Sub-command modules, in the order `cell --help` lists them.
 COMMANDS = (
     "cell.commands.run",
+    "cell.commands.render",
     "cell.commands.plan",
     "cell.commands.arm",
     "cell.commands.platform",

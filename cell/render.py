@@ -302,11 +302,12 @@ def view(preset: str, model: mujoco.MjModel, data: mujoco.MjData) -> View:
         return View(cam)
     arm_base = data.xpos[_arm_base_body(model)] if _arm_base_body(model) is not None else tool[0]
     if preset == "overview":
-        # Static: between the platform's top and the arm's base, at the mandrel's height.
+        # Between the platform's top and the arm's base, just below the mandrel: static while the stage
+        # turns and the arm moves (the mandrel site only moves with the platform).
         mid = 0.5 * (top[0] + arm_base)
-        cam.lookat[:] = (mid[0], mid[1], 0.5 * (mandrel[0][2] + top[0][2]))
-        cam.distance = 1.1
-        cam.azimuth, cam.elevation = _azimuth_across(arm_base - top[0]) + 40.0, -30.0
+        cam.lookat[:] = (mid[0], mid[1], mandrel[0][2] - 0.015)
+        cam.distance = 1.0
+        cam.azimuth, cam.elevation = _azimuth_across(arm_base - top[0]) + 40.0, -28.0
         return View(cam)
     if preset == "roller":
         cam.lookat[:] = tool[0]
@@ -320,7 +321,7 @@ def view(preset: str, model: mujoco.MjModel, data: mujoco.MjData) -> View:
     cam.lookat[:] = mandrel[0]
     cam.distance = dist
     cam.azimuth = float(np.degrees(np.arctan2(up[1], up[0])))
-    cam.elevation = float(np.clip(np.degrees(np.arcsin(-n[2])), -89.0, 89.0))
+    cam.elevation = float(np.clip(np.degrees(np.arcsin(np.clip(-n[2], -1.0, 1.0))), -89.0, 89.0))
     return View(cam, (pos, -n, up / np.linalg.norm(up)))
 
 
@@ -519,10 +520,10 @@ class VideoWriter:
     def __init__(self, path: str | Path, fps: float) -> None:
         self.path = Path(path)
         self.frames = 0
-        # Format by name: the atomic writer's temporary file may not end in .mp4.
-        self._writer = imageio.get_writer(self.path, format="FFMPEG", fps=fps, codec="libx264", quality=7,
-                                          macro_block_size=8, ffmpeg_log_level="error", pixelformat="yuv420p",
-                                          output_params=["-f", "mp4", "-movflags", "+faststart"])
+        # faststart puts the index first, so a browser can start playing before the whole file is read.
+        self._writer = imageio.get_writer(self.path, fps=fps, codec="libx264", quality=7, macro_block_size=8,
+                                          ffmpeg_log_level="error", pixelformat="yuv420p",
+                                          output_params=["-movflags", "+faststart"])
 
     def __enter__(self) -> VideoWriter:
         return self
@@ -538,5 +539,5 @@ class VideoWriter:
 
 def read_video(path: str | Path) -> np.ndarray:
     """All frames of a video file, (F, H, W, 3) uint8."""
-    with imageio.get_reader(path, format="FFMPEG") as reader:
+    with imageio.get_reader(path) as reader:
         return np.stack(list(reader.iter_data()))

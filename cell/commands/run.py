@@ -1,4 +1,5 @@
-"""`cell run SCENARIO --out DIR`: simulate a layup and write its log and summary (atomically)."""
+"""`cell run SCENARIO --out DIR`: simulate a layup and write its log, summary, figures and report.html (and
+with `--video` its video.mp4), atomically."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("scenario", type=Path, help="scenario TOML file (see scenarios/README.md)")
     p.add_argument("--out", type=Path, help="results folder (default: results/<scenario name>)")
     p.add_argument("--mode", choices=("still", "paper", "optimized"), help="override [decomposition] mode")
-    p.add_argument("--video", action="store_true", help="also render video.mp4 (and the report)")
+    p.add_argument("--video", action="store_true", help="also render video.mp4 (shown in report.html)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_run)
 
@@ -47,10 +48,10 @@ def _run(args: argparse.Namespace) -> int:
     outcome = run.execute(sc, progress=_Progress(f"simulating {sc.name}"))
     with atomic_dir(out) as tmp:
         run.write(outcome, tmp)
-        if args.video or sc.output.video:
-            from cell import report
+        # The figures and report.html are cheap and always written; the video only when asked for.
+        from cell import report
 
-            report.write_media(outcome, tmp, progress=_Progress("rendering"))
+        report.write_media(outcome, tmp, progress=_Progress("rendering"), video=args.video or sc.output.video)
     s = outcome.summary
     if args.json:
         print(json.dumps(s, indent=2))
