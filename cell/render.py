@@ -196,14 +196,6 @@ def _band(rec: Recording, run: np.ndarray, width: float, strips: int, mandrel: A
     c = rec.rel_pos[run]
     rot = Rotation.from_quat(rec.rel_quat[run], scalar_first=True).as_matrix()
     tangent, normal, offset = rot[:, :, 0], -rot[:, :, 2], -rot[:, :, 1]
-    # Break points: a new box when the sagitta or the length since the last break would exceed its bound.
-    # On an arc of curvature k a chord of length L has sagitta L^2 k / 8, so L sqrt(k) = sum(step sqrt(k))
-    # adds up along the course and must stay within sqrt(8 TOW_SAG).
-    step = np.linalg.norm(np.diff(c, axis=0), axis=1)
-    turn = np.arccos(np.clip(np.einsum("ij,ij->i", tangent[1:], tangent[:-1]), -1.0, 1.0))
-    budget = np.r_[0.0, np.cumsum(np.maximum(np.sqrt(turn * step / (8.0 * TOW_SAG)), step / TOW_SEGMENT))]
-    keep = np.unique(np.r_[np.flatnonzero(np.r_[True, np.diff(np.floor(budget)) > 0]), len(run) - 1])
-    c, normal, offset = c[keep], normal[keep], offset[keep]
     s = strips if mandrel is not None else 1
     tow = width / s
     # Each tow's centre line, projected onto the surface. A tow is laid where it lands on the layup
@@ -212,36 +204,46 @@ def _band(rec: Recording, run: np.ndarray, width: float, strips: int, mandrel: A
     # o^2 k / 2 off the plane while its normal turns o k): a tow whose projection jumps further overhangs
     # an edge or runs into a neighbouring face, and is not drawn there.
     o = (np.arange(s) + 0.5 - 0.5 * s) * tow
-    p = c[None] + o[:, None, None] * offset[None]  # (s, P, 3)
+    p = c[None] + o[:, None, None] * offset[None]  # (s, n, 3)
     nrm = np.broadcast_to(normal, p.shape).copy()
     valid = np.ones(p.shape[:2], bool)
-    group = 1
+    sag = np.zeros(0)
     if mandrel is not None:
         q = mandrel.query(p.reshape(-1, 3), signed=False)
         qn = q.normal.reshape(p.shape)
-        cos = np.einsum("spi,spi->sp", qn, nrm)
+        dist = np.abs(q.distance.reshape(valid.shape))
+        cos = np.einsum("sni,sni->sn", qn, nrm)
         bend = 0.5 * np.abs(o)[:, None] * np.arccos(np.clip(cos, -1.0, 1.0))
         valid = (np.isin(q.patch, mandrel.layup_patches).reshape(valid.shape) & (cos > 0.5)
-                 & (np.abs(q.distance.reshape(valid.shape)) <= 1.5 * bend + TOW_SAG))
-        sag = np.abs(q.distance.reshape(valid.shape))[valid]
-        # Flat boxes g tows wide depart from the surface by sag_max (g / s)^2 (the sagitta goes with the
-        # square of the width): merge as many neighbouring tows as that allows.
-        need = np.sqrt(sag.max() / TOW_SAG) if sag.size else 1.0
-        group = max(1, int(s // max(1.0, np.ceil(need))))
+                 & (dist <= 1.5 * bend + TOW_SAG))
+        sag = dist[valid]
         p, nrm = q.point.reshape(p.shape), qn
+    # Break points: a new box when the sagitta or the length since the last break would exceed its bound
+    # on any laid tow. On an arc of curvature k a chord of length L has sagitta L^2 k / 8, so
+    # L sqrt(k) = sum(step sqrt(k)) adds up along a tow and must stay within sqrt(8 TOW_SAG); the roller
+    # turns all tows by the same angle, so a tow's step sqrt(k) is sqrt(step turn).
+    turn = np.arccos(np.clip(np.einsum("ij,ij->i", tangent[1:], tangent[:-1]), -1.0, 1.0))
+    ok = valid[:, 1:] & valid[:, :-1]
+    step = np.where(ok, np.linalg.norm(np.diff(p, axis=1), axis=2), 0.0).max(axis=0)
+    step = np.where(ok.any(axis=0), step, np.linalg.norm(np.diff(c, axis=0), axis=1))
+    budget = np.r_[0.0, np.cumsum(np.maximum(np.sqrt(turn * step / (8.0 * TOW_SAG)), step / TOW_SEGMENT))]
+    keep = np.unique(np.r_[np.flatnonzero(np.r_[True, np.diff(np.floor(budget)) > 0]), len(run) - 1])
+    p, nrm, valid = p[:, keep], nrm[:, keep], valid[:, keep]
+    # Flat boxes g tows wide depart from the surface by sag_max (g / s)^2 (the sagitta goes with the
+    # square of the width): merge as many neighbouring tows as that allows.
+    need = np.sqrt(sag.max() / TOW_SAG) if sag.size else 1.0
+    group = max(1, int(s // max(1.0, np.ceil(need))))
     seg_ok = valid[:, :-1] & valid[:, 1:]  # (s, P-1)
     out = []
     for g0 in range(0, s, group):
         ok = seg_ok[g0:g0 + group]
-        has = ok.any(axis=0)
-        lo = g0 + np.argmax(ok, axis=0)
-        hi = g0 + len(ok) - 1 - np.argmax(ok[::-1], axis=0)
-        j = np.flatnonzero(has)
-        lo, hi = lo[j], hi[j]
+        j = np.flatnonzero(ok.any(axis=0))
+        lo = g0 + np.argmax(ok, axis=0)[j]
+        hi = g0 + len(ok) - 1 - np.argmax(ok[::-1], axis=0)[j]
         a = 0.5 * (p[lo, j] + p[hi, j])
         b = 0.5 * (p[lo, j + 1] + p[hi, j + 1])
-        n2 = nrm[lo, j] + nrm[hi, j] + nrm[lo, j + 1] + nrm[hi, j + 1]
-        out.append((j, a, b, n2, (hi - lo + 1) * tow))
+        n4 = nrm[lo, j] + nrm[hi, j] + nrm[lo, j + 1] + nrm[hi, j + 1]
+        out.append((j, a, b, n4, (hi - lo + 1) * tow))
     j = np.concatenate([x[0] for x in out])
     a, b, nn = (np.concatenate([x[i] for x in out]) for i in (1, 2, 3))
     w = np.concatenate([x[4] for x in out])
@@ -251,12 +253,12 @@ def _band(rec: Recording, run: np.ndarray, width: float, strips: int, mandrel: A
     nn = nn - np.einsum("ij,ij->i", nn, tan)[:, None] * tan
     nn /= np.maximum(np.linalg.norm(nn, axis=1), 1e-12)[:, None]
     off = np.cross(nn, tan)
-    off *= np.where(np.einsum("ij,ij->i", off, offset[j + 1]) < 0, -1.0, 1.0)[:, None]
+    off *= np.where(np.einsum("ij,ij->i", off, offset[keep][j + 1]) < 0, -1.0, 1.0)[:, None]
     # A box is the chord of its strip; where the strip turns in its plane, consecutive chords leave a
     # wedge at the outer edge: lengthen each box by half its width times the turn from the course's
     # previous box to close it.
-    turn_in = np.r_[0.0, np.arccos(np.clip(np.einsum("ij,ij->i", tangent[keep][1:], tangent[keep][:-1]),
-                                           -1.0, 1.0))][j]
+    tk = tangent[keep]
+    turn_in = np.r_[0.0, np.arccos(np.clip(np.einsum("ij,ij->i", tk[1:], tk[:-1]), -1.0, 1.0))][j]
     length = length + 0.5 * w * np.tan(np.minimum(turn_in, 0.5))
     centre = 0.5 * (a + b) + (TOW_LIFT + 0.5 * TOW_THICKNESS) * nn
     times = rec.t[run][keep][j + 1]
