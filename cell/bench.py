@@ -14,6 +14,7 @@ SUITES = (
     "cell.benchmarks.platform",
     "cell.benchmarks.cobot3dp",
     "cell.benchmarks.workspace",
+    "cell.benchmarks.render",
 )
 
 

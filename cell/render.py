@@ -40,10 +40,15 @@ TOW_LIFT = 4e-4
 TOW_THICKNESS = 6e-4
 #: Largest gap between the flat drawn boxes and the curved surface (chord sagitta, across and along) [m].
 #: Below `TOW_LIFT`, so no box sinks out of sight.
-TOW_SAG = 2e-4
+TOW_SAG = 3e-4
+#: Height between the drawn levels of successive courses [m], and the number of levels they cycle
+#: through (see `laid_tows`). A box's top follows the surface within `TOW_SAG`, so levels one `TOW_SAG`
+#: apart never interpenetrate where two courses overlap.
+LAYER_STEP = TOW_SAG
+LAYERS = 3
 #: Longest drawn box along a course [m]: a box appears when the roller has passed its end, so this is
-#: also the overlay's lag (6 mm at 100 mm/s is 60 ms, two video frames).
-TOW_SEGMENT = 6e-3
+#: also the overlay's lag (8 mm at 100 mm/s is 80 ms, under three frames at 30 fps).
+TOW_SEGMENT = 8e-3
 #: Specular reflection of the drawn tows: prepreg is matt, and the boxes' facets should not glint.
 TOW_SPECULAR = 0.1
 #: Headlight scale of the normal view (see `Renderer._update`).
@@ -87,10 +92,14 @@ class TowTimeline:
     Attributes:
         times: Time each segment is complete (its end laid), (K,) [s], non-decreasing.
         tows: All segments, in laying order.
+        course: Course id of each segment, (K,).
+        level: Drawing level of each segment, (K,): its centre is `level * LAYER_STEP` above the common lift.
     """
 
     times: np.ndarray
     tows: Tows
+    course: np.ndarray
+    level: np.ndarray
 
     def count(self, t: float) -> int:
         """Number of segments laid by time `t` [s]."""
@@ -179,7 +188,7 @@ def laid_tows(rec: Recording, course_width: float, strips: int = 1, mandrel: Any
     pieces = [_band(rec, run, course_width, strips, mandrel) for run in np.split(idx, brk) if len(run) >= 2]
     if not pieces:
         empty = Tows(np.zeros((0, 3)), np.zeros((0, 3, 3)), np.zeros(0), np.zeros(0), np.zeros((0, 4), np.float32))
-        return TowTimeline(np.zeros(0), empty)
+        return TowTimeline(np.zeros(0), empty, np.zeros(0, int), np.zeros(0, int))
     times = np.concatenate([p[0] for p in pieces])
     pts = np.concatenate([p[1] for p in pieces])
     frames = np.concatenate([p[2] for p in pieces])
@@ -187,8 +196,15 @@ def laid_tows(rec: Recording, course_width: float, strips: int = 1, mandrel: Any
     width = np.concatenate([p[4] for p in pieces])
     course = np.concatenate([p[5] for p in pieces])
     order = np.argsort(times, kind="stable")
-    rgba = tow_palette(course[order], ply_of_course)
-    return TowTimeline(times[order], Tows(pts[order], frames[order], length[order], width[order], rgba))
+    course, frames = course[order], frames[order]
+    # Where courses overlap, the later one lies on top: each course is drawn a step above the one before,
+    # cycling over `LAYERS` levels to bound the total lift (overlaps are between neighbouring courses).
+    _, first = np.unique(course, return_index=True)
+    rank = np.argsort(np.argsort(first))[np.unique(course, return_inverse=True)[1]]
+    level = rank % LAYERS
+    pts = pts[order] + (LAYER_STEP * level)[:, None] * frames[:, :, 1]
+    rgba = tow_palette(course, ply_of_course)
+    return TowTimeline(times[order], Tows(pts, frames, length[order], width[order], rgba), course, level)
 
 
 def _band(rec: Recording, run: np.ndarray, width: float, strips: int, mandrel: Any) -> tuple[np.ndarray, ...]:
@@ -458,10 +474,14 @@ class Renderer:
         rgba = (np.broadcast_to(TOW_RGBA, (len(pts), 4)) if tows.rgba is None
                 else np.asarray(tows.rgba[::step], np.float32))
         box = mujoco.mjtGeom.mjGEOM_BOX
+        unknown, decor = mujoco.mjtObj.mjOBJ_UNKNOWN, mujoco.mjtCatBit.mjCAT_DECOR
         first = scene.ngeom
         for i, g in enumerate(scene.geoms[first:first + len(pts)]):
             mujoco.mjv_initGeom(g, box, sizes[i], pts[i], mats[i], rgba[i])
-            g.specular, g.shininess = TOW_SPECULAR, 0.1
+            # mjv_initGeom leaves the other fields as the slot's last user left them (a model geom of an
+            # earlier frame, with its material, object id and segment id): set every one that is read.
+            g.dataid, g.matid, g.objtype, g.objid, g.category = -1, -1, unknown, -1, decor
+            g.emission, g.specular, g.shininess, g.reflectance, g.transparent = 0.0, TOW_SPECULAR, 0.1, 0.0, 0
             g.segid = first + i
         scene.ngeom = first + len(pts)
 

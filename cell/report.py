@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from cell import __version__, plots, scenario
-from cell.errors import ConfigError
+from cell.errors import ConfigError, ModelError
 from cell.paths import ToolPath
 from cell.render import PRESETS, Recording, Renderer, TowTimeline, laid_tows, write_video
 from cell.scenario import Output, Scenario
@@ -79,7 +79,7 @@ def load(folder: str | Path) -> Scenario:
     copy = folder / "scenario.toml"
     try:
         return scenario.load(copy, mode=summary.get("mode"))
-    except ConfigError:
+    except (ConfigError, ModelError):
         original = Path(summary.get("file", ""))
         if original.is_file() and original.read_text() == copy.read_text():
             return scenario.load(original, mode=summary.get("mode"))

@@ -17,6 +17,8 @@ from cell.mandrels import Plate
 from cell.mandrels.base import RGBA_MANDREL
 from cell.paths import ToolPath
 from cell.render import (
+    LAYER_STEP,
+    LAYERS,
     TOW_LABEL,
     TOW_LIFT,
     TOW_SAG,
@@ -120,11 +122,15 @@ def test_tow_boxes_sit_on_the_surface(live: tuple[run.Outcome, Path]) -> None:
     assert len(tows) > 0 and np.all(np.diff(overlay.times) >= 0)
     assert overlay.times[0] > rec.t[rec.layup][0] and overlay.count(rec.t[-1]) == len(tows)
     assert np.allclose(tows.frames.transpose(0, 2, 1) @ tows.frames, np.eye(3), atol=1e-9)
-    # Each box's centre is its lift plus half its thickness above the surface, within the sagitta bound
-    # and the roller's contact error (0.1 mm).
+    # Each box's centre is its lift, its course's level and half its thickness above the surface, within
+    # the sagitta bound and the roller's contact error (0.1 mm).
     d = outcome.scenario.mandrel.query(tows.points).distance
-    mid = TOW_LIFT + 0.5 * TOW_THICKNESS
+    mid = TOW_LIFT + overlay.level * LAYER_STEP + 0.5 * TOW_THICKNESS
     assert np.all(np.abs(d - mid) < TOW_SAG + 1e-4)
+    # Later courses are drawn above earlier ones (levels cycle), and every course of the log is drawn.
+    firsts = [overlay.level[overlay.course == c][0] for c in dict.fromkeys(overlay.course.tolist())]
+    assert firsts == [i % LAYERS for i in range(len(firsts))]
+    assert set(overlay.course.tolist()) == set(rec.course[rec.layup].tolist())
     # A chord is at most TOW_SEGMENT and one log step long, plus the wedge closure at its outer edge.
     assert np.all(tows.length < 1.5 * TOW_SEGMENT)
 
