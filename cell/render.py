@@ -53,6 +53,9 @@ TOW_SEGMENT = 8e-3
 TOW_SPECULAR = 0.1
 #: Headlight scale of the normal view (see `Renderer._update`).
 NORMAL_HEADLIGHT = 0.3
+#: Colour and thickness [m] of the stage's witness mark (`Renderer` draws it on the rotary table's rim).
+MARK_RGBA = np.array([0.95, 0.95, 0.92, 1.0], dtype=np.float32)
+MARK_THICKNESS = 1e-3
 #: Label of the tow overlay in `Renderer.segment` (model geoms are labelled by their id, the rest -1).
 TOW_LABEL = -2
 
@@ -361,6 +364,25 @@ def _site(model: mujoco.MjModel, data: mujoco.MjData, suffix: str) -> tuple[np.n
     return None
 
 
+def _stage_mark(model: mujoco.MjModel) -> tuple[int, np.ndarray, np.ndarray] | None:
+    """(table body, bar centres (2, 3) in its frame, bar half-sizes (2, 3)) of the witness mark, or None.
+
+    One bar lies across the table's rim outside the chuck, one runs down the table's edge: they show the
+    stage turning even while the layup is rotationally symmetric (a hoop looks the same at every angle).
+    """
+    names = {model.geom(i).name.split("/")[-1]: i for i in range(model.ngeom)}
+    if "table_visual" not in names or "chuck_visual" not in names:
+        return None
+    table, chuck = names["table_visual"], names["chuck_visual"]
+    r_table, half_h = model.geom_size[table, :2]
+    r_chuck = model.geom_size[chuck, 0]
+    half_w, t = 0.3 * (r_table - r_chuck), 0.5 * MARK_THICKNESS
+    top = model.geom_pos[table] + np.array([0.5 * (r_table + r_chuck) + t, 0.0, half_h + t])
+    side = model.geom_pos[table] + np.array([r_table + t, 0.0, t])
+    return (int(model.geom_bodyid[table]), np.array([top, side]),
+            np.array([[0.5 * (r_table - r_chuck) + t, half_w, t], [t, half_w, half_h + t]]))
+
+
 def _arm_base_body(model: mujoco.MjModel) -> int | None:
     for i in range(model.nbody):
         if model.body(i).name.endswith("arm/base"):
@@ -386,6 +408,7 @@ class Renderer:
         self.model = model
         # Shadows and reflections cost 4x on a CPU (Mesa llvmpipe); off unless asked for.
         self.shadows = shadows
+        self._mark = _stage_mark(model)
         width = min(width, model.vis.global_.offwidth) if model.vis.global_.offwidth else width
         height = min(height, model.vis.global_.offheight) if model.vis.global_.offheight else height
         try:
@@ -452,10 +475,28 @@ class Renderer:
                 # upward face and wash the mandrel out: dim the headlight.
                 scene.lights[0].diffuse[:] *= NORMAL_HEADLIGHT
                 scene.lights[0].specular[:] *= NORMAL_HEADLIGHT
+        if self._mark is not None and scene.ngeom < scene.maxgeom:
+            self._add_mark(data, *self._mark)
         if tows is not None and len(tows.points):
             if mandrel_pose is None:
                 raise RenderError("a tow overlay needs the mandrel pose")
             self._add_tows(tows, mandrel_pose)
+
+    def _add_mark(self, data: mujoco.MjData, body: int, pos: np.ndarray, size: np.ndarray) -> None:
+        """The stage's witness mark, bars on the rotary table's rim (see `_stage_mark`), in its frame."""
+        scene = self._renderer.scene
+        rot = data.xmat[body].reshape(3, 3)
+        for p, sz in zip(pos, size, strict=True):
+            if scene.ngeom >= scene.maxgeom:
+                return
+            g = scene.geoms[scene.ngeom]
+            mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_BOX, sz, data.xpos[body] + rot @ p, rot.reshape(-1),
+                                MARK_RGBA)
+            g.dataid, g.matid, g.objtype, g.objid = -1, -1, mujoco.mjtObj.mjOBJ_BODY, body
+            g.category = mujoco.mjtCatBit.mjCAT_DECOR
+            g.emission, g.specular, g.shininess, g.reflectance, g.transparent = 0.3, 0.2, 0.2, 0.0, 0
+            g.segid = scene.ngeom
+            scene.ngeom += 1
 
     def _add_tows(self, tows: Tows, mandrel_pose: np.ndarray) -> None:
         scene = self._renderer.scene
