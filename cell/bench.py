@@ -16,6 +16,7 @@ SUITES = (
     "cell.benchmarks.run",
     "cell.benchmarks.bowl_radius",
     "cell.benchmarks.workspace",
+    "cell.benchmarks.render",
 )
 
 

@@ -13,6 +13,7 @@ from cell.errors import CellError, PhysicsError
 COMMANDS = (
     "cell.commands.bowl_radius",
     "cell.commands.run",
+    "cell.commands.render",
     "cell.commands.plan",
     "cell.commands.arm",
     "cell.commands.platform",
