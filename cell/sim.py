@@ -144,13 +144,17 @@ def run(cell: Workcell, program: Program, settings: SimSettings | None = None,
     sites = checks.connect_sites(model)
     log_q[0], log_s[0], residual[0] = data.qpos[qadr], data.sensordata, checks.chain_gap(data, sites)
     log_qpos[0] = data.qpos
+    # mj_step evaluates the sensors before it integrates, so after it they describe the state one step
+    # back. Splitting the period's last step instead (mj_step1: positions, velocities, sensors and contacts
+    # of the new state; mj_step2, after the next ctrl is set: forces and integration) logs sensors of the
+    # same instant as qpos without computing anything twice.
+    mujoco.mj_step1(model, data)
     for k in range(1, k_total):
         data.ctrl[act] = ctrl[k]
-        mujoco.mj_step(model, data, nsub)
-        # mj_step evaluates sensors before it integrates, so they describe the state one step back;
-        # recomputing the (position-stage) frame sensors makes them agree with qpos at t_k.
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_sensorPos(model, data)
+        mujoco.mj_step2(model, data)
+        if nsub > 1:
+            mujoco.mj_step(model, data, nsub - 1)
+        mujoco.mj_step1(model, data)
         log_q[k] = data.qpos[qadr]
         log_qpos[k] = data.qpos
         log_s[k] = data.sensordata
