@@ -208,7 +208,8 @@ def _ik_block(pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     e_beta = np.stack([cb + 1j * sb, cb - 1j * sb], axis=1)
     e_q23 = e_q2 * np.tile(e_beta, 2) * np.exp(-1j * _ELBOW_ANGLE)
     q2 = np.angle(e_q2)
-    q3 = np.tile(np.stack([np.arccos(cb), -np.arccos(cb)], axis=1), 2) - _ELBOW_ANGLE
+    beta = np.arccos(cb)
+    q3 = np.tile(np.stack([beta, -beta], axis=1), 2) - _ELBOW_ANGLE
 
     # Wrist: ZYZ Euler angles of R36 = R03^T R = Rz(q4) Ry(q5) Rz(q6), with R03 = Rz(q1) Ry(q2 + q3).
     # Only five entries of R36 are needed; each is a column of R03 dotted with a column of R.
