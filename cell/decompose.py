@@ -144,7 +144,7 @@ def arm_track(targets: np.ndarray, q_start: np.ndarray, tool: np.ndarray, settin
     sol = arm.ik(targets, tool=tool)
     m = len(targets)
     failure = np.full(m, "", dtype=object)
-    first = arm.select(ArmIK_slice(sol, 0), q_start)
+    first = arm.select(arm.ArmIK(q=sol.q[:1], valid=sol.valid[:1], reason=sol.reason[:1]), q_start)
     if not first.valid[0]:
         # No valid branch at the start: report the nearest branch's reason along the course.
         nearest = arm.select(sol, q_start)
@@ -168,11 +168,6 @@ def arm_track(targets: np.ndarray, q_start: np.ndarray, tool: np.ndarray, settin
         jump = np.r_[False, jump]
         failure[jump & (failure == "")] = Failure.ARM_BRANCH_FLIP.value
     return ArmTrack(q=q, branch=b, failure=failure)
-
-
-def ArmIK_slice(sol: arm.ArmIK, i: int) -> arm.ArmIK:  # noqa: N802 - mirrors the class it slices
-    """The `ArmIK` of waypoint i alone."""
-    return arm.ArmIK(q=sol.q[i : i + 1], valid=sol.valid[i : i + 1], reason=sol.reason[i : i + 1])
 
 
 def _arm_failure(code: int) -> str:

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from cell import checks, paths, sim
-from cell.decompose import Course, tool_in_mandrel
+from cell.decompose import Course, Mode, tool_in_mandrel
 from cell.program import JOINTS, Program, build
 from cell.scenario import Scenario
 from cell.workcell import CellConfig, Workcell, compile_cell
@@ -57,8 +57,6 @@ def courses_of(path: object) -> list[Course]:
 
 def cell_config(scenario: Scenario) -> CellConfig:
     """The model configuration a scenario asks for."""
-    from cell.decompose import Mode
-
     return CellConfig(layout=scenario.layout, mandrel=scenario.mandrel, course_width=scenario.layup.course_width,
                       lock_platform=scenario.decomposition.mode is Mode.STILL, timestep=scenario.timestep,
                       geometry=scenario.decomposition.geometry)

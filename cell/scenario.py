@@ -15,6 +15,7 @@ import numpy as np
 from cell import mandrels, paths
 from cell.config import Table, load_toml
 from cell.decompose import Mode, Settings
+from cell.errors import ConfigError
 from cell.program import ProgramSettings
 from cell.render import PRESETS
 from cell.sim import SimSettings
@@ -82,10 +83,9 @@ def load(path: str | Path, mode: str | None = None) -> Scenario:
     name = top.string("name", path.stem)
     top.string("description", "-")
 
-    mandrel = mandrels.mandrel_from_table(top.sub("mandrel").data, f, path.parent) if top.has("mandrel") else None
-    top._used.add("mandrel")
-    if mandrel is None:
-        Table({}, f, "mandrel").string("kind")  # raises: [mandrel] is required
+    if not top.has("mandrel"):
+        raise ConfigError(f, "mandrel", None, 'a [mandrel] table with kind = "plane", "bowl", "y_shape" or "mesh"')
+    mandrel = mandrels.mandrel_from_table(top.sub("mandrel").data, f, path.parent)
     layup = paths.layup_from_table(top.sub("layup").data, f)
 
     t = top.sub("motion")
@@ -110,8 +110,6 @@ def load(path: str | Path, mode: str | None = None) -> Scenario:
     mode_name = t.choice("mode", [m.value for m in Mode], "still")
     if mode is not None:
         if mode not in [m.value for m in Mode]:
-            from cell.errors import ConfigError
-
             raise ConfigError(None, "--mode", mode, "one of " + ", ".join(m.value for m in Mode))
         mode_name = mode
     settings = Settings(mode=Mode(mode_name),

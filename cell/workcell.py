@@ -222,7 +222,6 @@ def _set_contact_bits(spec: mujoco.MjSpec) -> None:
 
 def _add_home_key(spec: mujoco.MjSpec, model: mujoco.MjModel, config: CellConfig) -> None:
     """A `home` keyframe of the whole cell: arm at `arm.HOME`, platform and stage at home."""
-    data = mujoco.MjData(model)
     qpos = model.qpos0.copy()
     ctrl = np.zeros(model.nu)
     for j, name in enumerate(ARM_JOINTS):
@@ -230,7 +229,6 @@ def _add_home_key(spec: mujoco.MjSpec, model: mujoco.MjModel, config: CellConfig
         qpos[model.jnt_qposadr[jid]] = arm.HOME[j]
     for i, act in enumerate(_actuators_for(model, ARM_JOINTS + CRANK_JOINTS + (STAGE_JOINT,))):
         ctrl[act] = np.r_[arm.HOME, config.geometry.home_theta, 0.0][i]
-    del data
     spec.add_key(name="home", qpos=qpos, ctrl=ctrl)
 
 

@@ -149,3 +149,11 @@ def test_unstable_time_step_is_a_physics_fault_with_no_output(tmp_path):
     proc = cli("run", str(bad), "--out", str(tmp_path / "out"))
     assert proc.returncode == 1 and "physics fault" in proc.stderr and "\n" not in proc.stderr.strip()
     assert not (tmp_path / "out").exists()
+
+
+def test_scenario_without_a_mandrel_is_exit_2(tmp_path):
+    bad = tmp_path / "no_mandrel.toml"
+    bad.write_text('[layup]\ntows = 4\n[decomposition]\nmode = "still"\n')
+    proc = cli("run", str(bad), "--out", str(tmp_path / "out"))
+    assert proc.returncode == 2 and "mandrel" in proc.stderr and str(bad) in proc.stderr
+    assert not (tmp_path / "out").exists()
