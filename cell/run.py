@@ -7,6 +7,7 @@ from MuJoCo's sensors, not from the plan.
 from __future__ import annotations
 
 import json
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -154,6 +155,23 @@ def write(outcome: Outcome, folder: Path) -> None:
     outcome.path.save(folder / "path.csv")
     (folder / "summary.json").write_text(json.dumps(outcome.summary, indent=2) + "\n")
     (folder / "scenario.toml").write_text(outcome.scenario.text)
+    _copy_mesh(outcome.scenario, folder)
+
+
+def _copy_mesh(sc: Scenario, folder: Path) -> None:
+    """A mesh mandrel's file goes next to the scenario copy at its relative path, so the results folder
+    is self-contained (`cell render DIR` rebuilds the model from it)."""
+    mesh = getattr(sc.mandrel, "path", None)
+    if mesh is None:
+        return
+    source = Path(mesh)
+    try:
+        rel = source.resolve().relative_to(sc.file.parent.resolve())
+    except ValueError:
+        return  # a mesh outside the scenario's folder: the copy would not resolve it the same way
+    target = folder / rel
+    target.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(source, target)
 
 
 def table(summary: dict) -> str:

@@ -59,6 +59,9 @@ def test_other_bundled_scenarios_meet_the_goals(name, tmp_path):
     out = tmp_path / name
     assert main(["run", str(SCENARIOS / f"{name}.toml"), "--out", str(out)]) == 0
     assert_goals(json.loads((out / "summary.json").read_text()))
+    # The results folder is self-contained: its scenario copy loads there (a mesh comes along).
+    copy = scenario.load(out / "scenario.toml")
+    assert type(copy.mandrel) is type(scenario.load(SCENARIOS / f"{name}.toml").mandrel)
 
 
 def test_same_scenario_twice_gives_identical_logs(bowl_run, tmp_path):
