@@ -263,3 +263,13 @@ def test_as_laid_path_matches_the_plan(run_dir: Path) -> None:
     assert len(sp) == len(sa) == len(cls)
     assert sa[cls >= 1].sum() / sa.sum() == pytest.approx(q_laid.coverage, abs=1e-9)
     assert sa[cls == 2].sum() == pytest.approx(q_laid.overlap_area, rel=1e-9)
+
+
+def test_render_command_and_bench_are_registered(capsys: pytest.CaptureFixture) -> None:
+    from cell import bench
+
+    assert "cell.commands.render" in cli.COMMANDS and "cell.benchmarks.render" in bench.SUITES
+    with pytest.raises(SystemExit):
+        cli.main(["render", "--help"])
+    out = capsys.readouterr().out
+    assert all(opt in out for opt in ("--width-px", "--height-px", "--fps", "--camera", "--speedup"))
