@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.colors import ListedColormap
+from matplotlib.colors import ListedColormap, LogNorm
 from matplotlib.figure import Figure
 from scipy.spatial.transform import Rotation
 
@@ -198,7 +198,7 @@ def _equal_axes(ax: Any, pts: np.ndarray) -> None:
 
 def layup(log: Any, planned: paths.ToolPath, mandrel: Any, path: Path) -> Path:
     """The layup on the mandrel: per ply, the surface coloured by coverage of the laid courses (gap, one
-    course, overlap), and the laid centre lines coloured by the roller's normal error [deg].
+    course, overlap), and the laid centre lines coloured by the roller's normal error [deg] (log scale).
 
     Args:
         log: `log.npz` fields (see `as_laid`) and normal_error_deg.
@@ -223,7 +223,7 @@ def layup(log: Any, planned: paths.ToolPath, mandrel: Any, path: Path) -> Path:
             share = [100 * sa[cls == k].sum() / sa.sum() for k in range(3)]
             ax.set_title(f"ply {ply} as laid, share of its area:\ngap {share[0]:.1f} %, one course "
                          f"{share[1]:.1f} %, overlap {share[2]:.1f} %", fontsize=9)
-            cb = fig.colorbar(sc, ax=ax, shrink=0.55, ticks=[0, 1, 2])
+            cb = fig.colorbar(sc, ax=ax, shrink=0.55, pad=0.12, ticks=[0, 1, 2])
             cb.ax.set_yticklabels(["gap", "1 course", "overlap"])
             _equal_axes(ax, 1e3 * sp)
         _axes_mm(ax)
@@ -231,8 +231,12 @@ def layup(log: Any, planned: paths.ToolPath, mandrel: Any, path: Path) -> Path:
     lay = np.flatnonzero(log["layup"].astype(bool))
     if len(lay):
         p = 1e3 * log["rel_pos"][lay]
-        sc = ax.scatter(*p.T, c=log["normal_error_deg"][lay], cmap="viridis", s=2, depthshade=False)
-        fig.colorbar(sc, ax=ax, shrink=0.55, label="normal error [deg]")
+        err = np.abs(log["normal_error_deg"][lay])
+        # A log scale: the error's settling transients are orders of magnitude above its steady state.
+        top = float(err.max()) if np.any(err > 0) else 1.0
+        norm = LogNorm(vmin=max(top * 1e-3, float(err[err > 0].min(initial=top))), vmax=top)
+        sc = ax.scatter(*p.T, c=np.maximum(err, norm.vmin), cmap="viridis", norm=norm, s=2, depthshade=False)
+        fig.colorbar(sc, ax=ax, shrink=0.55, pad=0.12, label="normal error [deg]")
         _equal_axes(ax, p)
     ax.set_title("laid centre lines (roller contact, mandrel frame)", fontsize=9)
     _axes_mm(ax)
