@@ -21,7 +21,7 @@ import numpy as np
 
 from cell import __version__, plots, scenario
 from cell.errors import ConfigError, ModelError
-from cell.paths import ToolPath
+from cell.paths import ToolPath, quality
 from cell.render import PRESETS, Recording, Renderer, TowTimeline, laid_tows, write_video
 from cell.scenario import Output, Scenario
 
@@ -167,13 +167,26 @@ def write_plots(folder: str | Path, sc: Scenario) -> list[Path]:
     return [out / p.name for p in written]
 
 
+def laid_quality(folder: str | Path, sc: Scenario) -> dict | None:
+    """`paths.quality` of the path the roller laid (`plots.as_laid`), as in `summary.json`; None unsimulated."""
+    folder = Path(folder)
+    if not (folder / "log.npz").is_file():
+        return None
+    with np.load(folder / "log.npz") as z:
+        log = dict(z)
+    laid = plots.as_laid(log, ToolPath.load(folder / "path.npz"))
+    if not len(laid.points):
+        return None
+    return quality(laid, sc.mandrel).as_dict()
+
+
 def write_report(folder: str | Path, sc: Scenario | None = None) -> Path:
     """Write the figures and `report.html` of a results folder (the video is referenced if present)."""
     folder = Path(folder)
     sc = sc or load(folder)
     write_plots(folder, sc)
     with replacing(folder / REPORT) as tmp:
-        tmp.write_text(page(folder), encoding="utf-8")
+        tmp.write_text(page(folder, laid_quality(folder, sc)), encoding="utf-8")
     return folder / REPORT
 
 
@@ -252,16 +265,33 @@ def _table(rows: list[tuple[str, str]]) -> str:
     return f"<table>{body}</table>"
 
 
-def _quality_rows(quality: dict) -> list[tuple[str, str]]:
-    rows = []
-    for k, v in quality.items():
-        if k == "plies":
-            continue
-        rows.append((k.replace("_", " "), _fmt(v)))
-    for ply in quality.get("plies", []):
-        rows.append((f"ply {ply.get('ply')}", ", ".join(f"{k.replace('_', ' ')} {_fmt(v)}" for k, v in ply.items()
-                                                        if k not in ("ply", "patch_coverage_pct"))))
-    return rows
+#: Quality figures compared between the plan and the path laid (the laid path has no nominal directions).
+_QUALITY_KEYS = ("coverage_pct", "gap_area_mm2", "overlap_area_mm2", "max_gap_mm", "max_overlap_mm",
+                 "min_steering_radius_mm", "steering_violations", "cut_restarts", "courses")
+
+
+def _label(key: str) -> str:
+    """A summary key in words, its unit suffix in brackets: ``gap_area_mm2`` -> ``gap area [mm²]``."""
+    for suffix, unit in (("_pct", "%"), ("_mm2", "mm²"), ("_mm", "mm"), ("_deg", "deg"), ("_s", "s")):
+        if key.endswith(suffix):
+            return f"{key[: -len(suffix)].replace('_', ' ')} [{unit}]"
+    return key.replace("_", " ")
+
+
+def _quality_table(planned: dict, laid: dict | None) -> str:
+    """Planned against as-laid quality, one row per figure and per ply's coverage."""
+    def row(name: str, a: Any, b: Any) -> str:
+        return (f"<tr><th>{html.escape(name)}</th><td class=num>{html.escape(_fmt(a))}</td>"
+                f"<td class=num>{html.escape(_fmt(b))}</td></tr>")
+
+    laid = laid or {}
+    body = [row(_label(k), planned.get(k), laid.get(k)) for k in _QUALITY_KEYS]
+    laid_plies = {p["ply"]: p for p in laid.get("plies", [])}
+    for p in planned.get("plies", []):
+        lp = laid_plies.get(p["ply"], {})
+        for k in ("coverage_pct", "overlap_area_mm2"):
+            body.append(row(f"ply {p['ply']} {_label(k)}", p.get(k), lp.get(k)))
+    return "<table><tr><th></th><th>planned</th><th>as laid</th></tr>" + "".join(body) + "</table>"
 
 
 def _image(path: Path) -> str:
@@ -271,8 +301,13 @@ def _image(path: Path) -> str:
     return f'<img src="data:image/png;base64,{data}" alt="{alt}">'
 
 
-def page(folder: str | Path) -> str:
-    """The HTML of `report.html` for a results folder: summary, checks, video, figures, scenario."""
+def page(folder: str | Path, laid: dict | None = None) -> str:
+    """The HTML of `report.html` for a results folder: summary, checks, video, figures, quality, scenario.
+
+    Args:
+        folder: The results folder.
+        laid: Quality of the path laid (`laid_quality`), shown next to the plan's.
+    """
     folder = Path(folder)
     summary = json.loads((folder / "summary.json").read_text())
     valid = bool(summary.get("valid"))
@@ -307,7 +342,7 @@ def page(folder: str | Path) -> str:
         parts += [f"<figure>{_image(p)}<figcaption>{html.escape(CAPTIONS.get(p.name, p.stem))}</figcaption>"
                   "</figure>" for p in figures]
     if "quality" in summary:
-        parts += ["<h2>Layup quality (planned path)</h2>", _table(_quality_rows(summary["quality"]))]
+        parts += ["<h2>Layup quality</h2>", _quality_table(summary["quality"], laid)]
     text = (folder / "scenario.toml").read_text() if (folder / "scenario.toml").is_file() else ""
     parts += ["<h2>Scenario</h2>", f"<pre>{html.escape(text)}</pre>",
               "<h2>summary.json</h2>", f"<details><summary>show</summary><pre>"

@@ -85,6 +85,8 @@ def test_report_is_self_contained(run_dir: Path) -> None:
     # The summary figures, and the scenario escaped verbatim.
     assert f"{summary['max_tracking_error_mm']:.4g} mm" in text
     assert "valid layup" in text
+    laid = report.laid_quality(run_dir, scenario.load(run_dir / "scenario.toml"))
+    assert "<th>as laid</th>" in text and f"{laid['max_overlap_mm']:.4g}" in text
     assert "a &lt;tiny&gt; bowl &amp; its report" in text and "<tiny>" not in text
 
 
