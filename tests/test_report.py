@@ -85,6 +85,8 @@ def test_report_is_self_contained(run_dir: Path) -> None:
     # The summary figures, and the scenario escaped verbatim.
     assert f"{summary['max_tracking_error_mm']:.4g} mm" in text
     assert "valid layup" in text
+    laid = report.laid_quality(run_dir, scenario.load(run_dir / "scenario.toml"))
+    assert "<th>as laid</th>" in text and f"{laid['max_overlap_mm']:.4g}" in text
     assert "a &lt;tiny&gt; bowl &amp; its report" in text and "<tiny>" not in text
 
 
@@ -263,3 +265,13 @@ def test_as_laid_path_matches_the_plan(run_dir: Path) -> None:
     assert len(sp) == len(sa) == len(cls)
     assert sa[cls >= 1].sum() / sa.sum() == pytest.approx(q_laid.coverage, abs=1e-9)
     assert sa[cls == 2].sum() == pytest.approx(q_laid.overlap_area, rel=1e-9)
+
+
+def test_render_command_and_bench_are_registered(capsys: pytest.CaptureFixture) -> None:
+    from cell import bench
+
+    assert "cell.commands.render" in cli.COMMANDS and "cell.benchmarks.render" in bench.SUITES
+    with pytest.raises(SystemExit):
+        cli.main(["render", "--help"])
+    out = capsys.readouterr().out
+    assert all(opt in out for opt in ("--width-px", "--height-px", "--fps", "--camera", "--speedup"))
