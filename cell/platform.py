@@ -1152,6 +1152,11 @@ def set_configuration(
 
 
 def closure_residual(model: mujoco.MjModel, data: mujoco.MjData) -> float:
-    """Largest |efc_pos| over the model's equality rows [m] (the six connects for models/rss6)."""
-    rows = data.efc_type[: data.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY
-    return float(np.abs(data.efc_pos[: data.nefc][rows]).max(initial=0.0))
+    """Largest |efc_pos| over the model's connect rows [m] (the six legs for models/rss6).
+
+    The same check the cell's runner reports (`cell.checks.chain_residual`), which also ignores other
+    equality rows such as the crank brakes of a locked platform.
+    """
+    from cell.checks import chain_residual
+
+    return chain_residual(model, data)
