@@ -4,14 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import shutil
-import tempfile
-import tomllib
 from pathlib import Path
 
+from cell.config import load_toml
 from cell.errors import ConfigError
 from cell.mandrels import Mandrel, mandrel_from_table
+from cell.output import atomic_dir
 from cell.paths import Layup, Quality, ToolPath, layup_from_table, plan, quality
 
 #: Files `cell plan` writes into its output folder.
@@ -37,12 +35,7 @@ def load_plan_inputs(path: str | Path) -> tuple[Mandrel, Layup]:
         ConfigError: Missing or unreadable file, bad TOML, missing tables, or a bad key in either table.
     """
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(str(path), "scenario", str(path), "an existing TOML file")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(str(path), "toml", str(exc), "valid TOML") from exc
+    data = load_toml(path)
     for table in ("mandrel", "layup"):
         if table not in data:
             raise ConfigError(str(path), table, None, f"a [{table}] table")
@@ -52,36 +45,11 @@ def load_plan_inputs(path: str | Path) -> tuple[Mandrel, Layup]:
 
 
 def write_outputs(out: Path, program: ToolPath, report: dict) -> None:
-    """Write the program and its report into ``out`` atomically.
-
-    Everything goes to a temporary sibling folder first, which is renamed into place when complete; an
-    existing ``out`` is replaced only then, and nothing is left behind on error.
-    """
-    out = Path(out).absolute()
-    if out.exists() and not out.is_dir():
-        raise ConfigError(None, "--out", str(out), "a folder path (this is a file)")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    tmp.chmod(0o777 & ~umask)  # mkdtemp makes it private; the results are ordinary files
-    old = None
-    try:
+    """Write the program and its report into ``out`` atomically (`cell.output.atomic_dir`)."""
+    with atomic_dir(out) as tmp:
         program.save(tmp / "path.csv")
         program.save(tmp / "path.npz")
         (tmp / "quality.json").write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
-            os.replace(out, old / out.name)
-        os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        if old is not None and (old / out.name).exists() and not out.exists():
-            os.replace(old / out.name, out)  # put the previous results back
-        raise
-    finally:
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
 
 
 def report_of(scenario: Path, mandrel: Mandrel, program: ToolPath, q: Quality) -> dict:
