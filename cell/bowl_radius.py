@@ -66,7 +66,12 @@ def with_radius(sc: scenario.Scenario, radius: float, mode: Mode | None = None,
 
 def feasible(sc: scenario.Scenario, collision_stride: int = 4) -> Verdict:
     """Plan and check one scenario without simulating it (the same planning as `cell run`)."""
-    _, program, cell = run.plan(sc)
+    return _check(sc, run.plan(sc), collision_stride)
+
+
+def _check(sc: scenario.Scenario, planned: tuple, collision_stride: int = 4) -> Verdict:
+    """`feasible` on an existing `run.plan(sc)` result."""
+    _, program, cell = planned
     radius = float(sc.mandrel.radius)
     if not program.valid:
         f = program.failures[0]
@@ -161,10 +166,11 @@ class Report:
 
 def simulate(sc: scenario.Scenario) -> Verdict:
     """The full rule: plan, check, then simulate and check the roller errors (what `cell run` does)."""
-    v = feasible(sc)
+    planned = run.plan(sc)
+    v = _check(sc, planned)
     if not v.reachable:
         return v
-    s = run.execute(sc).summary
+    s = run.execute(sc, planned=planned).summary
     if s["valid"]:
         return v
     failed = [k for k, ok in s.get("checks", {}).items() if not ok] or ["program"]

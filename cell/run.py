@@ -71,10 +71,12 @@ def plan(scenario: Scenario, cell: Workcell | None = None) -> tuple[object, Prog
     return path, program, cell
 
 
-def execute(scenario: Scenario, progress: Callable[[float], None] | None = None) -> Outcome:
-    """Plan and, when the program is executable, simulate a scenario."""
+def execute(scenario: Scenario, progress: Callable[[float], None] | None = None,
+            planned: tuple[object, Program, Workcell] | None = None) -> Outcome:
+    """Plan (unless `planned`, the result of `plan(scenario)`, is given) and, when the program is
+    executable, simulate a scenario."""
     wall0 = time.perf_counter()
-    path, program, cell = plan(scenario)
+    path, program, cell = planned if planned is not None else plan(scenario)
     log = geo = None
     if program.valid:
         log = sim.run(cell, program, scenario.simulation, progress)
