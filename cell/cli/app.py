@@ -22,6 +22,8 @@ COMMANDS = (
     "cell.cli.render",
     "cell.cli.view",
     "cell.cli.plan",
+    "cell.cli.export",
+    "cell.cli.replay",
     "cell.cli.arm",
     "cell.cli.platform",
     "cell.cli.workspace",

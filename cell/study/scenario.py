@@ -82,6 +82,7 @@ class Scenario:
     output: Output = field(default_factory=Output)
     text: str = ""
     budget: Budget = field(default_factory=Budget)
+    path_file: Path | None = None
 
 
 #: A scenario name names its default results folder, `results/<name>`: it may not steer it elsewhere.
