@@ -229,7 +229,8 @@ def cell_config(scenario: Scenario) -> CellConfig:
 def plan(scenario: Scenario, cell: Workcell | None = None) -> Planned:
     """Path, decomposition and timing of a scenario (no simulation)."""
     cell = cell or compile_cell(cell_config(scenario))
-    path = tows.plan(scenario.mandrel, scenario.layup)
+    # An external path (`[path] file`) replaces the planner; everything after it is the same.
+    path = scenario.external if scenario.external is not None else tows.plan(scenario.mandrel, scenario.layup)
     if len(path.points) == 0:
         # The tow planner dropped every tow of every course (steering or roller conformity): there is no
         # program to run. A refusal of the scenario (exit 2), not an internal error.
@@ -468,12 +469,14 @@ def write(outcome: Outcome, folder: Path) -> None:
 
 
 def _copy_mesh(sc: Scenario, folder: Path) -> None:
-    """A mesh mandrel's file goes next to the scenario copy at its relative path, so the results folder
-    is self-contained (`cell render DIR` rebuilds the model from it)."""
-    mesh = getattr(sc.mandrel, "path", None)
-    if mesh is None:
-        return
-    source = Path(mesh)
+    """A mesh mandrel's file and an external path's file go next to the scenario copy at their relative
+    paths, so the results folder is self-contained (`cell render DIR` rebuilds the model from it)."""
+    for source in (getattr(sc.mandrel, "path", None), sc.path_file):
+        if source is not None:
+            _copy_beside(sc, Path(source), folder)
+
+
+def _copy_beside(sc: Scenario, source: Path, folder: Path) -> None:
     try:
         rel = source.resolve().relative_to(sc.file.parent.resolve())
     except ValueError:

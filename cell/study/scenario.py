@@ -7,7 +7,7 @@ missing mesh is a `ConfigError` naming the file, the key, the value and what is 
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +15,8 @@ import numpy as np
 from cell import mandrels
 from cell.config import Table, load_toml
 from cell.errors import ConfigError
-from cell.layup import paths
+from cell.layup import external, paths
+from cell.layup.paths import ToolPath
 from cell.math import se3
 from cell.planning.decompose import Mode, Settings
 from cell.planning.program import ProgramSettings
@@ -83,6 +84,7 @@ class Scenario:
     text: str = ""
     budget: Budget = field(default_factory=Budget)
     path_file: Path | None = None
+    external: ToolPath | None = None
 
 
 #: A scenario name names its default results folder, `results/<name>`: it may not steer it elsewhere.
@@ -194,6 +196,17 @@ def load(path: str | Path, mode: str | None = None, *, simulate: bool = True) ->
     )
     t.done()
 
+    t = top.sub("path")
+    path_file, ext = None, None
+    tolerance = t.number("surface_tolerance_mm", 0.5, lo=0.001, hi=10.0)
+    if t.has("file"):
+        path_file = path.parent / t.string("file")
+        read = external.read(path_file, mandrel, layup, tolerance)
+        ext = read.path
+        if read.speed is not None:
+            program = replace(program, speed=read.speed)
+    t.done()
+
     t = top.sub("budget")
     default_limits = Budget()
     limits = Budget(
@@ -227,4 +240,6 @@ def load(path: str | Path, mode: str | None = None, *, simulate: bool = True) ->
         output=out,
         text=path.read_text(encoding="utf-8-sig"),
         budget=limits,
+        path_file=path_file,
+        external=ext,
     )
