@@ -91,6 +91,7 @@ def read_pcs(path: Path) -> tuple[np.ndarray, np.ndarray, list[Event], float, in
     events: list[Event] = []
     period, tows = float("nan"), -1
     course: int | None = None
+    last = -1  # the course a tow output belongs to: the last one begun (a course's end may cut after it)
     for i, raw in enumerate(path.read_text().splitlines(), start=1):
         text = raw.strip()
         stmt, _, note = ("", "", text[1:]) if text.startswith("'") else text.partition("'")
@@ -114,7 +115,7 @@ def read_pcs(path: Path) -> tuple[np.ndarray, np.ndarray, list[Event], float, in
             arc = _arc(note, name, i)
             if m[3] is None:  # IO_LAYUP: a course starts or ends
                 if on:
-                    course = _course(note, name, i)
+                    course = last = _course(note, name, i)
                     events.append(Event("course_start", k, course))
                 elif course is not None:
                     events.append(Event("course_end", k - 1, course, arc=arc))
@@ -123,7 +124,7 @@ def read_pcs(path: Path) -> tuple[np.ndarray, np.ndarray, list[Event], float, in
                 tow = int(m[3])
                 if not 0 <= tow < tows:
                     raise ConfigError(name, f"line {i} IO_TOW + {tow}", tow, f"a tow in [0, {tows - 1}] (TOWS {tows})")
-                events.append(Event("add" if on else "cut", k, -1 if course is None else course, tow, arc))
+                events.append(Event("add" if on else "cut", k, last, tow, arc))
         else:
             raise ConfigError(
                 name, f"line {i}", stmt, "Move P, @P J(...), Set/Reset IO[IO_LAYUP | IO_TOW + k], or a comment"

@@ -108,6 +108,7 @@ def read_file(path: Path) -> Parsed:
     name = path.name
     p = Parsed()
     open_course: int | None = None
+    last = -1  # the course a tow output belongs to: the last one begun (a course's end may cut after END)
     for i, raw in enumerate(path.read_text().splitlines(), start=1):
         line = raw.split(";", 1)[0].strip()
         if not line:
@@ -133,11 +134,11 @@ def read_file(path: Path) -> Parsed:
                 raise ConfigError(name, f"line {i} OUT tow", tow, f"a tow in [0, {p.tows - 1}] (TOWS {p.tows})")
             p.events.append(
                 Event(
-                    "add" if rest[1] == "1" else "cut", row, -1 if open_course is None else open_course, tow, 1e-3 * arc
+                    "add" if rest[1] == "1" else "cut", row, last, tow, 1e-3 * arc
                 )
             )
         elif word == "BLOCK" and len(rest) == 1:
-            open_course = int(tables.number(rest[0], name, i, "BLOCK"))
+            open_course = last = int(tables.number(rest[0], name, i, "BLOCK"))
             p.events.append(Event("course_start", row, open_course))
         elif word == "END" and len(rest) in (1, 2) and open_course is not None:
             arc = tables.number(rest[1], name, i, "END arc_mm") if len(rest) == 2 else 0.0
