@@ -29,7 +29,6 @@ def _run(args: argparse.Namespace) -> int:
         args.out, inputs=[args.results / "scenario.toml"], command=f"cell export --post {args.post}"
     ) as tmp:
         head = posts.export(exported, ctx, args.post, tmp)
-    print(
-        f"{args.post}: {head['rows']} rows at {1e3 * exported.period:g} ms, {len(exported.events)} events in {args.out}/"
-    )
+    rows, period = head["rows"], 1e3 * exported.period
+    print(f"{args.post}: {rows} rows at {period:g} ms, {len(exported.events)} events in {args.out}/")
     return 0

@@ -132,11 +132,7 @@ def read_file(path: Path) -> Parsed:
             tow = int(tables.number(rest[0], name, i, "OUT tow"))
             if not 0 <= tow < max(p.tows, 1):
                 raise ConfigError(name, f"line {i} OUT tow", tow, f"a tow in [0, {p.tows - 1}] (TOWS {p.tows})")
-            p.events.append(
-                Event(
-                    "add" if rest[1] == "1" else "cut", row, last, tow, 1e-3 * arc
-                )
-            )
+            p.events.append(Event("add" if rest[1] == "1" else "cut", row, last, tow, 1e-3 * arc))
         elif word == "BLOCK" and len(rest) == 1:
             open_course = last = int(tables.number(rest[0], name, i, "BLOCK"))
             p.events.append(Event("course_start", row, open_course))

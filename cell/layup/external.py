@@ -183,11 +183,15 @@ def read(file: str | Path, mandrel: Mandrel, layup: Layup, tolerance: float) -> 
     bad_ply = (ply != np.round(ply)) | (ply < 0) | (ply >= len(layup.plies))
     if np.any(bad_ply):
         k = int(np.flatnonzero(bad_ply)[0])
-        raise ConfigError(f, f"line {lines[k]} ply", float(ply[k]), f"a ply id in [0, {len(layup.plies) - 1}] ([layup] plies)")
+        raise ConfigError(
+            f, f"line {lines[k]} ply", float(ply[k]), f"a ply id in [0, {len(layup.plies) - 1}] ([layup] plies)"
+        )
     ply = ply.astype(np.int64)
     given = [c in col for c in tow_cols]
     if any(given) and not all(given):
-        raise ConfigError(f, "columns", "tow states", f"all of tow0_on ... tow{layup.tows - 1}_on ([layup] tows) or none")
+        raise ConfigError(
+            f, "columns", "tow states", f"all of tow0_on ... tow{layup.tows - 1}_on ([layup] tows) or none"
+        )
     tow_on = None
     if all(given):
         states = np.column_stack([col[c] for c in tow_cols])
@@ -200,7 +204,9 @@ def read(file: str | Path, mandrel: Mandrel, layup: Layup, tolerance: float) -> 
         v = col["speed_mm_s"]
         if np.any(v != v[0]) or not 1.0 <= v[0] <= 1000.0:
             k = int(np.flatnonzero(v != v[0])[0]) if np.any(v != v[0]) else 0
-            raise ConfigError(f, f"line {lines[k]} speed_mm_s", float(v[k]), "one speed in [1, 1000] for the whole file")
+            raise ConfigError(
+                f, f"line {lines[k]} speed_mm_s", float(v[k]), "one speed in [1, 1000] for the whole file"
+            )
         speed = 1e-3 * float(v[0])
     path = ToolPath(
         points=points,

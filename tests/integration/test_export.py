@@ -65,6 +65,7 @@ def test_a_move_out_of_a_joint_limit_is_caught_with_its_line(exported, tmp_path:
     name, _, (program, ctx) = exported
     if name != "plane":
         pytest.skip("one scenario is enough")
+
     def field(line: str, sep: str, index: int, value: str) -> str:
         parts = line.split(sep)
         parts[index] = value
@@ -96,7 +97,11 @@ def test_a_move_out_of_a_joint_limit_is_caught_with_its_line(exported, tmp_path:
 def _summary_fields(summary: dict) -> dict:
     """A run summary without what names the file or measures the wall clock, nor the planner's note on its
     pattern's reference direction (an external path has no pattern)."""
-    out = {k: v for k, v in summary.items() if k not in ("scenario", "file", "wall_time_s", "sim_wall_time_s", "realtime_factor")}
+    out = {
+        k: v
+        for k, v in summary.items()
+        if k not in ("scenario", "file", "wall_time_s", "sim_wall_time_s", "realtime_factor")
+    }
     out["tow_quality"] = {k: v for k, v in summary["tow_quality"].items() if k != "angle_reference"}
     return out
 
@@ -122,8 +127,18 @@ def test_an_external_path_equal_to_the_planners_gives_the_same_run(exported, tmp
         pytest.skip("one scenario is enough")
     assert main(["plan", name, "--out", str(tmp_path / "plan")]) == 0
     p = ToolPath.load(tmp_path / "plan" / "path.csv")
-    header = [*HEADER, "nominal_x", "nominal_y", "nominal_z", "ply", "stage_deg", *(f"tow{k}_on" for k in range(p.tows))]
-    rows = np.column_stack([p.course, 1e3 * p.points, p.e2, p.e1, p.nominal, p.ply, np.rad2deg(p.stage_angle), p.tow_on])
+    header = [
+        *HEADER,
+        "nominal_x",
+        "nominal_y",
+        "nominal_z",
+        "ply",
+        "stage_deg",
+        *(f"tow{k}_on" for k in range(p.tows)),
+    ]
+    rows = np.column_stack(
+        [p.course, 1e3 * p.points, p.e2, p.e1, p.nominal, p.ply, np.rad2deg(p.stage_angle), p.tow_on]
+    )
     write(tmp_path / "courses.csv", header, rows.tolist())
     text = (scenarios_path() / "plane.toml").read_text()
     (tmp_path / "ext.toml").write_text(text + '\n[path]\nfile = "courses.csv"\n')

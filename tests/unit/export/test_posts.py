@@ -47,7 +47,9 @@ def _program(seed: int = 0) -> Exported:
             Event("course_end", end, c, arc=0.0623),
             Event("lift_off", end + 4, c, arc=0.0623),
         ]
-    events.sort(key=lambda e: (e.row, ("approach", "course_start", "add", "cut", "course_end", "lift_off").index(e.kind), e.tow))
+    events.sort(
+        key=lambda e: (e.row, ("approach", "course_start", "add", "cut", "course_end", "lift_off").index(e.kind), e.tow)
+    )
     return Exported(PERIOD, q, qd, course, io, tuple(events))
 
 

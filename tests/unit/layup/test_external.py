@@ -17,7 +17,9 @@ PLATE = Plate(length=0.1016, width=0.1016, thickness=0.01)
 LAYUP: Layup = layup_from_table({"tows": 4, "tow_width_mm": 6.35, "plies_deg": [0, 90]}, "test.toml")
 
 
-def generate(angle_deg: float, offsets_mm: list[float], half_mm: float = 40.0, step_mm: float = 4.0) -> list[list[float]]:
+def generate(
+    angle_deg: float, offsets_mm: list[float], half_mm: float = 40.0, step_mm: float = 4.0
+) -> list[list[float]]:
     """Straight courses on the plate's top (z = 10 mm) along `angle_deg`, one per offset, alternating in
     direction; rows of course, x, y, z [mm], n (0, 0, 1) and the fibre direction."""
     a = np.deg2rad(angle_deg)
@@ -47,10 +49,14 @@ def test_a_generated_path_reads_as_the_planner_would_make_it(tmp_path: Path) -> 
     assert ext.speed is None and p.n_courses == 2 and len(p.points) == len(rows)
     # Straight courses: the arc length is the distance from the course's first point, exactly.
     for sel in p.courses():
-        np.testing.assert_allclose(p.arc_length[sel], np.linalg.norm(p.points[sel] - p.points[sel[0]], axis=1), atol=1e-15)
+        np.testing.assert_allclose(
+            p.arc_length[sel], np.linalg.norm(p.points[sel] - p.points[sel[0]], axis=1), atol=1e-15
+        )
     # Frames: tool x along the fibre, e2 the outward normal, e3 = e2 x e1; orthonormal.
     np.testing.assert_allclose(p.e2, np.tile([0.0, 0.0, 1.0], (len(rows), 1)))
-    np.testing.assert_allclose(np.einsum("kij,kil->kjl", p.frames, p.frames), np.tile(np.eye(3), (len(rows), 1, 1)), atol=1e-15)
+    np.testing.assert_allclose(
+        np.einsum("kij,kil->kjl", p.frames, p.frames), np.tile(np.eye(3), (len(rows), 1, 1)), atol=1e-15
+    )
     np.testing.assert_allclose(p.e3, np.cross(p.e2, p.e1))
     # The stage turns each course's chord to its +x: -30 deg for the first, -30 + 180 (wrapped) for the second.
     assert np.allclose(np.rad2deg(p.stage_angle[p.course == 0]), -30.0)
