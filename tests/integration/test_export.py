@@ -72,8 +72,8 @@ def test_a_move_out_of_a_joint_limit_is_caught_with_its_line(exported, tmp_path:
         return sep.join(parts)
 
     cases = {
-        # J3's range is 19 .. 160 deg: 170 is out.
-        "denso": ("arm.pcs", r"Move P", lambda s: field(s, ", ", 2, "170.0000"), "arm3"),
+        # J3's range is 19 .. 160 deg: 170 is out ("Move P", "@P J(j1", j2, j3, ...).
+        "denso": ("arm.pcs", r"Move P", lambda s: field(s, ", ", 3, "170.0000"), "arm3"),
         # A crank turns within +-90 deg (PVT t p1 v1 ...).
         "pvt": ("platform.pvt", r"PVT ", lambda s: field(s, " ", 2, "95.0000"), "crank1"),
         # J2's range is +-120 deg (t_s, j1_deg, j2_deg, ...).
