@@ -28,7 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _run(args: argparse.Namespace) -> int:
     sc = scenario.load(find_scenario(args.scenario), mode=args.mode)
     out = args.out or Path("results") / sc.name
-    inputs = [sc.file, *sc.mandrel.source_files()]
+    inputs = [sc.file, *sc.mandrel.source_files(), *([sc.path_file] if sc.path_file else [])]
     with atomic_dir(out, inputs=inputs, command="cell run") as tmp:
         with fraction_bar(f"simulating {sc.name}") as progress:
             outcome = pipeline.execute(sc, progress=progress)
