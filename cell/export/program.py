@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import metadata
 from pathlib import Path
 
@@ -232,6 +232,21 @@ def tow_events(course: np.ndarray, tow_io: np.ndarray, arcs: np.ndarray) -> list
     return out
 
 
+def path_tow_arcs(path: ToolPath) -> dict[tuple[int, int, str], list[float]]:
+    """The arc lengths of every add and cut in a tool path, by (course, tow, kind), in order along the
+    course: an add where a tow's segment state turns on, a cut where it turns off or the course ends."""
+    out: dict[tuple[int, int, str], list[float]] = {}
+    assert path.tow_on is not None  # `ToolPath.__post_init__` sets it
+    for sel in path.courses():
+        cid, arc = int(path.course[sel[0]]), path.arc_length[sel]
+        on = path.tow_on[sel[:-1]] if len(sel) > 1 else path.tow_on[sel]
+        padded = np.vstack([np.zeros((1, path.tows), bool), on, np.zeros((1, path.tows), bool)]).astype(np.int8)
+        for i, tow in zip(*np.nonzero(np.diff(padded, axis=0)), strict=True):
+            kind = "add" if padded[i + 1, tow] else "cut"
+            out.setdefault((cid, int(tow), kind), []).append(float(arc[min(i, len(arc) - 1)]))
+    return out
+
+
 def program_events(
     program: Program, course: np.ndarray, tow_io: np.ndarray, path: ToolPath, retract: float
 ) -> tuple[Event, ...]:
@@ -242,7 +257,16 @@ def program_events(
     its last point (both within 1 µm).
     """
     pos = program.rel[:, :3, 3]
-    events = tow_events(course, tow_io, row_arcs(path, course, pos))
+    exact = path_tow_arcs(path)
+    seen: dict[tuple[int, int, str], int] = {}
+    events = []
+    for e in tow_events(course, tow_io, row_arcs(path, course, pos)):
+        # The row's arc is where the tool is at the period the output switches; the path holds the exact
+        # place of the add or cut (the planner inserts a point there), which the event carries.
+        key = (e.course, e.tow, e.kind)
+        i = seen[key] = seen.get(key, -1) + 1
+        arcs = exact.get(key, [])
+        events.append(replace(e, arc=arcs[i]) if i < len(arcs) else e)
     starts = np.flatnonzero((course >= 0) & (np.r_[-1, course[:-1]] != course))
     ends = np.flatnonzero((course >= 0) & (np.r_[course[1:], -1] != course))
     for a, b in zip(starts, ends, strict=True):
