@@ -92,6 +92,11 @@ def test_a_move_out_of_a_joint_limit_is_caught_with_its_line(exported, tmp_path:
         err = capsys.readouterr().err
         assert f"{file} line {k + 1}: {joint} = " in err and err.count("\n") == 1, err
         assert not (tmp_path / f"{post}-replay").exists()
+    # A program is replayed only on the cell it was written for: an edited scenario is refused.
+    folder = tmp_path / "json"
+    (folder / "scenario.toml").write_text((folder / "scenario.toml").read_text() + "\n# edited\n")
+    assert main(["replay", str(folder), "--out", str(tmp_path / "edited")]) == 2
+    assert "scenario.toml: sha256" in capsys.readouterr().err
 
 
 def _summary_fields(summary: dict) -> dict:
