@@ -87,6 +87,26 @@ class Scenario:
     external: ToolPath | None = None
 
 
+#: Files a results folder (`cell run`) or an export (`cell export`) writes beside the scenario copy: an
+#: external path of one of these names would be overwritten by them.
+RESERVED = (
+    "path.csv",
+    "path.npz",
+    "log.npz",
+    "summary.json",
+    "scenario.toml",
+    "manifest.json",
+    "report.html",
+    "program.json",
+    "reference.csv",
+    "events.csv",
+    "arm.csv",
+    "platform.csv",
+    "stage.csv",
+    "original_summary.json",
+    "replay.json",
+)
+
 #: A scenario name names its default results folder, `results/<name>`: it may not steer it elsewhere.
 NAME_RE = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,63}")
 
@@ -201,6 +221,13 @@ def load(path: str | Path, mode: str | None = None, *, simulate: bool = True) ->
     tolerance = t.number("surface_tolerance_mm", 0.5, lo=0.001, hi=10.0)
     if t.has("file"):
         path_file = path.parent / t.string("file")
+        if Path(t.string("file")).as_posix() in RESERVED:
+            raise ConfigError(
+                f,
+                "path.file",
+                t.string("file"),
+                "a file name other than those of a results folder or an export: " + ", ".join(RESERVED),
+            )
         read = external.read(path_file, mandrel, layup, tolerance)
         ext = read.path
         if read.speed is not None:

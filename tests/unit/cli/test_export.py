@@ -42,3 +42,10 @@ def test_export_and_replay_refuse_what_they_cannot_read(cli: Callable[..., Ran],
     assert ran.returncode == 2 and "scenario.toml = 'missing'" in ran.stderr and not out.exists()
     ran = cli("replay", str(tmp_path), "--out", str(out))
     assert ran.returncode == 2 and "program.json" in ran.stderr and not out.exists()
+
+
+def test_an_external_path_may_not_take_a_results_files_name(cli: Callable[..., Ran], tmp_path: Path) -> None:
+    (tmp_path / "s.toml").write_text(SCENARIO.replace("courses.csv", "path.csv"))
+    (tmp_path / "path.csv").write_text("course,x_mm,y_mm,z_mm,nx,ny,nz\n0,0,0,10,0,0,1\n0,5,0,10,0,0,1\n")
+    ran = cli("run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out"))
+    assert ran.returncode == 2 and "path.file = 'path.csv'" in ran.stderr and not (tmp_path / "out").exists()
