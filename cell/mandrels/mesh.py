@@ -15,6 +15,7 @@ from trimesh import Trimesh  # inside MeshMandrel, the name `trimesh` is its cac
 from cell.errors import ConfigError, ModelError, plain, show
 from cell.mandrels.base import LayupSamples, Mandrel, SurfaceQuery, add_geom_pair, add_mesh_asset
 from cell.mandrels.meshing import chain_edges
+from cell.mandrels.meshquery import MeshIndex, RayHits
 from cell.mandrels.patches import Patch
 from cell.math import as_batch
 
@@ -32,6 +33,11 @@ CELL_HEIGHT = 0.5
 MIN_SIZE = 0.01
 #: Triangles with less area than this are degenerate [m^2] (a 0.01 mm square).
 MIN_FACE_AREA = 1e-10
+#: Default crease angle [rad]: an edge whose faces meet at more than this is sharp, and normals are not
+#: averaged across it. 30 deg is the usual smoothing default of CAD and modelling tools (Blender's auto
+#: smooth, most STL viewers); a smooth surface exported at an ordinary resolution bends far less per edge
+#: (2 mm facets on a 40 mm radius: 2.9 deg), while a mould's edges and chamfers are 45 to 90 deg.
+CREASE_ANGLE = float(np.radians(30.0))
 
 
 @dataclass(frozen=True, eq=False)
@@ -43,9 +49,12 @@ class MeshMandrel(Mandrel):
     the mandrel frame. z is the chuck axis in both cases. The layup surface is the set of triangles whose
     outward normal is within ``layup_max_tilt`` [rad] of +z.
 
-    Queries use trimesh (closest point, face normals); ``SurfaceQuery.patch`` is the triangle index, and
-    ``layup_patches`` lists the layup triangles. The sign of the distance comes from ray-based containment
-    when the mesh is watertight and from the closest face's normal otherwise.
+    Queries use libigl's AABB tree, built once per mandrel (`cell.mandrels.meshquery`): exact closest
+    points, the sign of the distance from the angle-weighted pseudonormal at the closest point, and ray
+    casts. ``SurfaceQuery.patch`` is the triangle index, and ``layup_patches`` lists the layup triangles.
+    The normal is smooth: vertex normals interpolated barycentrically at the closest point, with the
+    corners on either side of an edge sharper than ``crease_angle`` [rad] kept apart (0: facet normals).
+    trimesh loads and checks the file.
 
     MuJoCo collides a mesh geom as its convex hull, which is wrong for a concave mesh: the hull fills the
     concavities. The collision geom here is that hull (documented, not hidden); the project's collision
@@ -56,6 +65,7 @@ class MeshMandrel(Mandrel):
     units: str = "mm"
     mount: str = "base"
     layup_max_tilt: float = float(np.radians(80.0))
+    crease_angle: float = CREASE_ANGLE
     kind: ClassVar[str] = "mesh"
 
     def source_files(self) -> tuple[Path, ...]:
@@ -69,6 +79,8 @@ class MeshMandrel(Mandrel):
             raise ConfigError(None, "mount", self.mount, "'base' or 'file'")
         if not 0 < self.layup_max_tilt <= np.pi:
             raise ConfigError(None, "layup_max_tilt", self.layup_max_tilt, "an angle in (0, pi] [rad]")
+        if not 0 <= self.crease_angle <= np.pi:
+            raise ConfigError(None, "crease_angle", self.crease_angle, "an angle in [0, pi] [rad]")
         _ = self.trimesh  # load now so that a bad file fails at construction
         self._validate()
 
@@ -157,47 +169,50 @@ class MeshMandrel(Mandrel):
     def surface(self, name: str) -> NoReturn:
         raise ModelError(f"a mesh mandrel ({self.path}) has no parametric form; use query() instead")
 
+    @cached_property
+    def index(self) -> MeshIndex:
+        """The AABB tree and normals of the mesh, built once (`cell.mandrels.meshquery.MeshIndex`)."""
+        return MeshIndex(self.trimesh, self.crease_angle)
+
+    @property
+    def normal_model(self) -> str:
+        """Which normal the planning and the roller normal check use, in words (for reports)."""
+        if self.crease_angle == 0:
+            return "mesh facet normals (crease angle 0 deg)"
+        return (
+            "smooth: vertex normals interpolated at the closest point, "
+            f"not averaged across edges sharper than {np.degrees(self.crease_angle):.4g} deg"
+        )
+
+    def _faces_of(self, patches: tuple[int, ...] | np.ndarray | None) -> np.ndarray | None:
+        if patches is None:
+            return None
+        if patches is self.layup_patches:
+            return self.layup_faces
+        return np.asarray(patches, np.int64).ravel()
+
     def contains(self, points: np.ndarray) -> np.ndarray:
         p = as_batch(points, (3,), "points")
-        if self.trimesh.is_watertight:
-            return self.trimesh.contains(p)
-        q = self.query(p, signed=False)
-        return np.einsum("ij,ij->i", p - q.point, q.normal) < 0
-
-    @cached_property
-    def _submeshes(self) -> dict[object, tuple[Trimesh, np.ndarray]]:
-        return {}
-
-    def _submesh(self, faces: tuple[int, ...]) -> tuple[Trimesh, np.ndarray]:
-        key = (len(faces), hash(faces)) if faces is not self.layup_patches else "layup"
-        if key not in self._submeshes:
-            f = np.asarray(faces, int)
-            sub = trimesh.Trimesh(self.trimesh.vertices, self.trimesh.faces[f], process=False)
-            self._submeshes[key] = (sub, f)
-        return self._submeshes[key]
+        c = self.index.closest(p)
+        return ~self.index.outside(p, c) & (c.distance > 1e-12)
 
     def query(self, points: np.ndarray, signed: bool = True, patches: tuple[int, ...] | None = None) -> SurfaceQuery:
-        """As `Mandrel.query`; ``patches`` are triangle indices to restrict the closest point to."""
+        """As `Mandrel.query`; ``patches`` are triangle indices to restrict the closest point to.
+
+        The normal is the smooth one (`crease_angle`); the sign refers to the whole solid.
+        """
         p = as_batch(points, (3,), "points")
-        if patches is None:
-            cp, dist, tri = trimesh.proximity.closest_point(self.trimesh, p)
-        else:
-            sub, f = self._submesh(patches if isinstance(patches, tuple) else tuple(int(i) for i in patches))
-            cp, dist, tri = trimesh.proximity.closest_point(sub, p)
-            tri = f[tri]
-        normal = self.trimesh.face_normals[tri]
+        c = self.index.closest(p, self._faces_of(patches))
+        dist = c.distance
         if signed:
-            if self.trimesh.is_watertight:
-                inside = self.trimesh.contains(p) & (dist > 1e-12)
-            else:
-                inside = np.einsum("ij,ij->i", p - cp, normal) < 0
+            whole = c if patches is None else self.index.closest(p)
+            inside = ~self.index.outside(p, whole) & (whole.distance > 1e-12)
             dist = np.where(inside, -dist, dist)
-        return SurfaceQuery(
-            point=np.asarray(cp, float),
-            normal=np.asarray(normal, float),
-            distance=np.asarray(dist, float),
-            patch=np.asarray(tri, int),
-        )
+        return SurfaceQuery(point=c.point, normal=self.index.smooth_normal(c.face, c.bary), distance=dist, patch=c.face)
+
+    def ray_cast(self, origins: np.ndarray, directions: np.ndarray) -> RayHits:
+        """First hits on the mesh of rays (N, 3) from ``origins`` [m] along ``directions`` (any length)."""
+        return self.index.ray_cast(as_batch(origins, (3,), "origins"), as_batch(directions, (3,), "directions"))
 
     def on_layup(self, points: np.ndarray, tol: float = 1e-7) -> np.ndarray:
         q = self.query(points, signed=False)
@@ -232,7 +247,7 @@ class MeshMandrel(Mandrel):
         mesh = self.trimesh
         tri = mesh.triangles[self.layup_faces]
         level = self._sample_levels(spacing)
-        pts, area, patch = [], [], []
+        pts, area, patch, weights = [], [], [], []
         for k in np.unique(level):
             sel = np.flatnonzero(level == k)
             bary = _sub_centroids(int(k))
@@ -240,8 +255,10 @@ class MeshMandrel(Mandrel):
             pts.append(np.einsum("bj,fjc->fbc", bary, t).reshape(-1, 3))
             area.append(np.repeat(mesh.area_faces[self.layup_faces[sel]] / len(bary), len(bary)))
             patch.append(np.repeat(self.layup_faces[sel], len(bary)))
+            weights.append(np.tile(bary, (len(sel), 1)))
         patch_a = np.concatenate(patch)
-        return LayupSamples(np.concatenate(pts), mesh.face_normals[patch_a], np.concatenate(area), patch_a)
+        normal = self.index.smooth_normal(patch_a, np.concatenate(weights))
+        return LayupSamples(np.concatenate(pts), normal, np.concatenate(area), patch_a)
 
     def _mj_pieces(self, child: mujoco.MjSpec, body: mujoco.MjsBody) -> None:
         try:
@@ -292,13 +309,21 @@ def load_mesh(path: str | Path, scale: float = 1.0, max_bytes: int = MAX_MESH_BY
     if size > max_bytes:
         raise ModelError(f"mesh file {name} has {size} bytes; expected a mesh file of at most {max_bytes} bytes")
     try:
-        loaded = trimesh.load(p, force="mesh", process=True)
+        # Unprocessed first: trimesh's processing silently drops the faces of NaN or infinite vertices.
+        loaded = trimesh.load(p, force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types for corrupt files
         # An unparsable ASCII file sends trimesh after optional text-encoding modules: that is a bad file.
         why = "not a valid mesh file" if isinstance(exc, ImportError) else show(str(exc)).strip("'\"")
         raise ModelError(f"mesh file {name} cannot be read ({why}); expected {allowed}") from None
-    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0 or not np.isfinite(loaded.vertices).all():
-        raise ModelError(f"mesh file {name} has no triangles (or non-finite vertices); expected {allowed}")
+    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+        raise ModelError(f"mesh file {name} has no triangles; expected {allowed}")
+    finite = np.isfinite(np.asarray(loaded.vertices, float)).all(axis=1)
+    if not finite.all():
+        raise ModelError(
+            f"mesh file {name} has {int((~finite).sum())} of {len(finite)} vertices that are NaN or infinite; "
+            "expected finite vertex coordinates"
+        )
     mesh = loaded.copy()
+    mesh.process()
     mesh.apply_scale(scale)
     return mesh

@@ -27,7 +27,10 @@ KEYS: dict[str, dict[str, tuple[str, float]]] = {
         "post_radius_mm": ("post_radius", 1e-3),
         "height_mm": ("height", 1e-3),
     },
-    "mesh": {"layup_max_tilt_deg": ("layup_max_tilt", float(np.pi / 180))},
+    "mesh": {
+        "layup_max_tilt_deg": ("layup_max_tilt", float(np.pi / 180)),
+        "crease_angle_deg": ("crease_angle", float(np.pi / 180)),
+    },
 }
 _CLASSES = {"plane": Plate, "bowl": Bowl, "y_shape": YShape}
 
@@ -59,7 +62,7 @@ BOUNDS: dict[str, dict[str, tuple[float, float]]] = {
         "height_mm": (MIN_FEATURE_MM, MAX_HEIGHT_MM),
     },
     # Below 1 deg hardly a face of a curved mesh is flat enough to count as layup surface.
-    "mesh": {"layup_max_tilt_deg": (1.0, 180.0)},
+    "mesh": {"layup_max_tilt_deg": (1.0, 180.0), "crease_angle_deg": (0.0, 180.0)},
 }
 
 
@@ -69,7 +72,7 @@ def mandrel_from_table(table: dict, file: str, base_dir: str | Path) -> Mandrel:
     Keys: ``kind`` = "plane" | "bowl" | "y_shape" | "mesh", then the kind's dimensions in mm (see `KEYS`;
     every one optional, defaulting to the dataclass's value). A mesh takes ``path`` (relative to
     ``base_dir``, the scenario file's folder), ``units`` = "mm" | "m" (default "mm"), ``mount`` =
-    "base" | "file" and ``layup_max_tilt_deg``.
+    "base" | "file", ``layup_max_tilt_deg`` and ``crease_angle_deg``.
 
     Raises:
         ConfigError: Unknown key, wrong type or out-of-range value (names the file, key, value, allowed).
@@ -146,4 +149,5 @@ _WHY = {
     "post_radius_mm": _SPAN,
     "height_mm": _SPAN,
     "layup_max_tilt_deg": "under 1 deg hardly any face is flat enough to lay",
+    "crease_angle_deg": "a dihedral angle: 0 keeps the facet normals, 180 smooths across every edge",
 }

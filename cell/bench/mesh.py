@@ -1,0 +1,127 @@
+"""Mesh mandrel speed (issue 14, item 5): closest points per second and `cell plan` on a 160,000-face panel.
+
+The fine panel is the bundled curved panel's shape (`scenarios/meshes/make_curved_panel.py`: a 101.6 mm
+square block whose top is a 200 mm radius arc, 20 mm thick at the edges) meshed as two height-field grids
+with walls, about 0.5 mm facets, written into a temporary folder as a binary STL.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import tempfile
+import time
+import tomllib
+from functools import partial
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+import trimesh
+
+from cell.bench.core import Row, median_time
+from cell.layup import tows
+from cell.layup.paths import quality
+from cell.mandrels import MeshMandrel
+from cell.mandrels.meshing import grid_faces, make_solid, strip_faces
+from cell.resources import scenarios_path
+from cell.study import scenario
+
+#: Face count of the fine panel (the issue's 160,000-face panel).
+FACES = 160_000
+#: Goals (issue 14): closest points per second on one thread, and seconds for `cell plan`.
+GOAL_CLOSEST_PER_S = 500_000.0
+GOAL_PLAN_S = 2.0
+#: Query points of the closest-point row, and of its trimesh baseline (trimesh answers far fewer a second).
+QUERIES = 200_000
+BASELINE_QUERIES = 2_000
+#: Query points lie within this of the surface [m]: the planner's queries are on or near it.
+QUERY_OFFSET = 0.002
+
+
+def _generator() -> ModuleType:
+    """The bundled panel's generator script, loaded from the scenarios folder (its dimensions in mm)."""
+    path = scenarios_path() / "meshes" / "make_curved_panel.py"
+    spec = importlib.util.spec_from_file_location("make_curved_panel", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def fine_panel(faces: int = FACES) -> trimesh.Trimesh:
+    """The curved panel [mm] meshed with about ``faces`` triangles, near-square facets on top and bottom."""
+    g = _generator()
+    n = max(3, int(round(np.sqrt(faces / 4.0))) + 1)  # two grids of 2 (n - 1)^2 triangles
+    x = np.linspace(-g.SPAN / 2, g.SPAN / 2, n)
+    y = np.linspace(-g.LENGTH / 2, g.LENGTH / 2, n)
+    xx, yy = np.meshgrid(x, y, indexing="ij")
+    top = g.EDGE + np.sqrt(g.RADIUS**2 - xx**2) - np.sqrt(g.RADIUS**2 - (g.SPAN / 2) ** 2)
+    flat = np.column_stack([xx.ravel(), yy.ravel(), np.zeros(n * n)])
+    verts = np.concatenate([flat + np.column_stack([0 * flat[:, :2], top.ravel()]), flat])
+    grid = grid_faces(n, n, periodic=False)
+    # The walls join the two grids' boundary loops, vertex for vertex.
+    ij = np.arange(n * n).reshape(n, n)
+    loop = np.concatenate([ij[0, :-1], ij[:-1, -1], ij[-1, ::-1][:-1], ij[::-1, 0][:-1]])
+    f = np.concatenate([grid, grid[:, ::-1] + n * n, strip_faces(loop, loop + n * n)])
+    # The solid is convex: a face points outward when it points away from the centroid.
+    tri = verts[f]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    flip = np.einsum("ij,ij->i", normal, tri.mean(axis=1) - verts.mean(axis=0)) < 0
+    f[flip] = f[flip][:, ::-1]
+    return make_solid(verts, f)
+
+
+def _closest_row(mandrel: MeshMandrel, repeats: int) -> Row:
+    mesh = mandrel.trimesh
+    rng = np.random.default_rng(0)
+    p, face = trimesh.sample.sample_surface(mesh, QUERIES, seed=1)
+    p = np.asarray(p) + mesh.face_normals[face] * rng.uniform(-QUERY_OFFSET, QUERY_OFFSET, (QUERIES, 1))
+    index = mandrel.index
+    index.closest(p[:10])  # the tree is built once per mandrel, not per query batch
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    fast, samples = median_time(partial(index.closest, p), repeats)
+    # igl's AABB query runs on the calling thread: its CPU time equals its wall time (one thread).
+    cpu_per_wall = (time.process_time() - cpu0) / (time.perf_counter() - wall0)
+    t0 = time.perf_counter()
+    trimesh.proximity.closest_point(mesh, p[:BASELINE_QUERIES])
+    slow = time.perf_counter() - t0
+    rate, baseline = QUERIES / fast, BASELINE_QUERIES / slow
+    return Row(
+        "mesh_closest_points_per_s",
+        rate,
+        "points/s",
+        goal=GOAL_CLOSEST_PER_S,
+        extra={
+            "faces": len(mesh.faces),
+            "queries": QUERIES,
+            "cpu_per_wall": cpu_per_wall,
+            "trimesh_points_per_s": baseline,
+            "ratio_to_trimesh": rate / baseline,
+            "samples_s": samples,
+        },
+    )
+
+
+def _plan_row(stl: Path, folder: Path, repeats: int) -> Row:
+    """`cell plan`'s work (load, tow-level plan, quality) on `scenarios/mesh.toml` with the fine panel."""
+    text = (scenarios_path() / "mesh.toml").read_text()
+    table = tomllib.loads(text)
+    old = table["mandrel"]["path"]
+    toml = folder / "mesh_160k.toml"
+    toml.write_text(text.replace(f'"{old}"', f'"{stl.as_posix()}"'))
+
+    def plan() -> None:
+        sc = scenario.load(toml, simulate=False)
+        quality(tows.plan(sc.mandrel, sc.layup), sc.mandrel)
+
+    median, samples = median_time(plan, repeats)
+    return Row("plan_mesh_160k_s", median, "s", goal=GOAL_PLAN_S, higher_is_better=False, extra={"samples_s": samples})
+
+
+def rows(repeats: int) -> list[Row]:
+    """`mesh_closest_points_per_s` (goal 500,000/s, one thread) and `plan_mesh_160k_s` (goal 2 s)."""
+    with tempfile.TemporaryDirectory(prefix="cell-bench-mesh-") as tmp:
+        stl = Path(tmp) / "curved_panel_160k.stl"
+        fine_panel().export(stl)
+        mandrel = MeshMandrel(str(stl))
+        return [_closest_row(mandrel, repeats), _plan_row(stl, Path(tmp), repeats)]

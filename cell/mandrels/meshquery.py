@@ -1,0 +1,206 @@
+"""Fast exact queries on a triangle mesh: closest points, signs, ray casts and smooth normals.
+
+The closest points and ray casts come from libigl's AABB tree (`igl.AABB`, built once per mesh), which is
+exact in double precision. The sign of a distance is the angle-weighted pseudonormal test of Bærentzen
+and Aanæs (2005), exact for a closed, consistently wound mesh: the outward side of the closest feature (face,
+edge or vertex) at the closest point. The smooth normal interpolates per-corner normals (Max 1999 weights,
+exact for vertices on a sphere) barycentrically at the closest point; corners on either side of an edge
+sharper than the crease angle belong to different smoothing groups and are not averaged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import igl
+import numpy as np
+import trimesh
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+#: A barycentric coordinate below this puts the closest point on the opposite edge (for the sign).
+_ON_EDGE = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class Closest:
+    """Closest points on a mesh, batched over N query points.
+
+    Attributes:
+        point: Closest points (N, 3) [m].
+        distance: Unsigned distances (N,) [m].
+        face: Index (N,) of the face the closest point lies on (into the full mesh's faces).
+        bary: Barycentric coordinates (N, 3) of the closest point in that face.
+    """
+
+    point: np.ndarray
+    distance: np.ndarray
+    face: np.ndarray
+    bary: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class RayHits:
+    """First hits of N rays on a mesh.
+
+    Attributes:
+        hit: True (N,) where the ray meets the mesh.
+        point: Hit points (N, 3) [m]; NaN where there is no hit.
+        t: Distance along the (unit) ray direction (N,) [m]; inf where there is no hit.
+        face: Hit face index (N,); -1 where there is no hit.
+    """
+
+    hit: np.ndarray
+    point: np.ndarray
+    t: np.ndarray
+    face: np.ndarray
+
+
+class MeshIndex:
+    """An AABB tree over some faces of a mesh, with the mesh's normals for signs and smooth normals.
+
+    Args:
+        mesh: The mesh [m], consistently wound with outward normals (its cached adjacency is reused).
+        crease_angle: Dihedral angle [rad] above which an edge is sharp (not smoothed across).
+    """
+
+    def __init__(self, mesh: trimesh.Trimesh, crease_angle: float) -> None:
+        self.vertices = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+        self.faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+        self.face_normals = _face_normals(self.vertices, self.faces)
+        self.corner_normals = corner_normals(mesh, crease_angle)
+        self.vertex_pseudonormals = igl.per_vertex_normals(
+            self.vertices, self.faces, igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE, self.face_normals
+        )
+        # Edge pseudonormals: the sum of the normals of the faces that share the edge, per face edge
+        # (edge k of a face runs from its vertex k to vertex k + 1, trimesh's `edges` order).
+        inverse = mesh.edges_unique_inverse
+        summed = np.zeros((len(mesh.edges_unique), 3))
+        np.add.at(summed, inverse, np.repeat(self.face_normals, 3, axis=0))
+        self.edge_pseudonormals = summed[inverse]
+        # A face of zero area adds no closest point its neighbours lack (and has no normal): not in a tree.
+        self._usable = np.linalg.norm(self.face_normals, axis=1) > 0.5
+        self._trees: dict[object, tuple[igl.AABB, np.ndarray, np.ndarray]] = {}
+        self._keys: dict[int, tuple[np.ndarray, object]] = {}
+
+    def _tree(self, faces: np.ndarray | None) -> tuple[igl.AABB, np.ndarray, np.ndarray]:
+        """The tree over ``faces`` (None: every usable face), built on first use and kept."""
+        if faces is None:
+            key: object = "all"
+        elif id(faces) in self._keys and self._keys[id(faces)][0] is faces:
+            key = self._keys[id(faces)][1]  # the same array again (the layup faces): no hashing
+        else:
+            key = (len(faces), hash(faces.tobytes()))
+            self._keys[id(faces)] = (faces, key)  # holding the array keeps its id from being reused
+        if key not in self._trees:
+            sub = np.flatnonzero(self._usable) if faces is None else faces[self._usable[faces]]
+            sub_faces = np.ascontiguousarray(self.faces[sub])
+            tree = igl.AABB()
+            tree.init(self.vertices, sub_faces)
+            self._trees[key] = (tree, sub_faces, sub)
+        return self._trees[key]
+
+    def closest(self, points: np.ndarray, faces: np.ndarray | None = None) -> Closest:
+        """Exact closest points on the mesh (or on ``faces`` only) to points (N, 3) [m]."""
+        p = np.ascontiguousarray(points, dtype=np.float64)
+        tree, sub_faces, sub = self._tree(faces)
+        if len(p) == 0:
+            return Closest(np.zeros((0, 3)), np.zeros(0), np.zeros(0, int), np.zeros((0, 3)))
+        sq, local, cp = tree.squared_distance(self.vertices, sub_faces, p)
+        face = sub[local]
+        tri = self.vertices[self.faces[face]]
+        bary = igl.barycentric_coordinates(cp, tri[:, 0].copy(), tri[:, 1].copy(), tri[:, 2].copy())
+        bary = np.clip(bary, 0.0, 1.0)
+        bary /= bary.sum(axis=1, keepdims=True)
+        return Closest(point=cp, distance=np.sqrt(np.maximum(sq, 0.0)), face=face, bary=bary)
+
+    def smooth_normal(self, face: np.ndarray, bary: np.ndarray) -> np.ndarray:
+        """Unit normals (N, 3) interpolated from the corner normals of ``face`` (N,) at ``bary`` (N, 3)."""
+        n = np.einsum("nk,nkc->nc", bary, self.corner_normals[face])
+        length = np.linalg.norm(n, axis=1, keepdims=True)
+        return np.where(length > 1e-12, n / np.maximum(length, 1e-300), self.face_normals[face])
+
+    def outside(self, points: np.ndarray, c: Closest) -> np.ndarray:
+        """True (N,) where a point is on the outer side of the mesh at its closest point ``c``.
+
+        The angle-weighted pseudonormal of the closest feature (face interior, edge or vertex), exact for a
+        closed, consistently wound mesh; for an open mesh, the side its faces' normals point to.
+        """
+        zero = c.bary < _ON_EDGE
+        count = zero.sum(axis=1)
+        n = self.face_normals[c.face].copy()
+        # On an edge: the coordinate of the opposite vertex is zero; edge k joins vertices k and k + 1.
+        edge = count == 1
+        if edge.any():
+            opposite = np.argmax(zero[edge], axis=1)
+            n[edge] = self.edge_pseudonormals[3 * c.face[edge] + (opposite + 1) % 3]
+        vertex = count >= 2
+        if vertex.any():
+            corner = np.argmax(c.bary[vertex], axis=1)
+            n[vertex] = self.vertex_pseudonormals[self.faces[c.face[vertex], corner]]
+        return np.einsum("ij,ij->i", np.asarray(points) - c.point, n) >= 0
+
+    def ray_cast(self, origins: np.ndarray, directions: np.ndarray) -> RayHits:
+        """First hits of rays (N, 3) from ``origins`` along ``directions`` (any length) [m]."""
+        o = np.ascontiguousarray(origins, dtype=np.float64)
+        d = np.asarray(directions, dtype=np.float64)
+        d = np.ascontiguousarray(d / np.linalg.norm(d, axis=1, keepdims=True))
+        tree, sub_faces, sub = self._tree(None)
+        if len(o) == 0:
+            return RayHits(np.zeros(0, bool), np.zeros((0, 3)), np.zeros(0), np.zeros(0, int))
+        local, t, _ = tree.intersect_ray_first(self.vertices, sub_faces, o, d)
+        hit = (local >= 0) & np.isfinite(t)
+        t = np.where(hit, t, np.inf)
+        point = np.where(hit[:, None], o + np.where(hit, t, 0.0)[:, None] * d, np.nan)
+        return RayHits(hit=hit, point=point, t=t, face=np.where(hit, sub[np.maximum(local, 0)], -1))
+
+
+def _face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Unit face normals (F, 3) from the winding; zero for a face of zero area."""
+    tri = vertices[faces]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.where(length > 0, n / np.where(length > 0, length, 1.0), 0.0)
+
+
+def corner_normals(mesh: trimesh.Trimesh, crease_angle: float) -> np.ndarray:
+    """Per-corner unit normals (F, 3, 3): corner k of face f is ``out[f, k]``.
+
+    The corners around a vertex fall into smoothing groups: two faces that share an edge at a dihedral
+    angle of at most ``crease_angle`` [rad] put their corners at both of its vertices in one group. A
+    group's normal is the sum of its faces' normals weighted by Max's (1999) weights, the corner's edge
+    vectors' cross product over their squared lengths, which is exact for vertices on a sphere and second
+    order on any smooth surface. With ``crease_angle = 0`` every corner keeps its face's normal.
+    """
+    v, f = np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
+    n_f = len(f)
+    tri = v[f]
+    e_next = np.roll(tri, -1, axis=1) - tri  # corner k: towards vertex k + 1
+    e_prev = np.roll(tri, 1, axis=1) - tri  # corner k: towards vertex k - 1
+    cross = np.cross(e_next, e_prev)
+    scale = np.einsum("fkc,fkc->fk", e_next, e_next) * np.einsum("fkc,fkc->fk", e_prev, e_prev)
+    weighted = np.where(scale[..., None] > 0, cross / np.where(scale > 0, scale, 1.0)[..., None], 0.0)
+    own = _face_normals(v, f)
+    # Smoothing groups: connected components of corners joined across smooth edges.
+    pairs = np.asarray(mesh.face_adjacency, np.int64).reshape(-1, 2)
+    angles = np.asarray(mesh.face_adjacency_angles, float)
+    shared = np.asarray(mesh.face_adjacency_edges, np.int64).reshape(-1, 2)
+    smooth = angles <= crease_angle
+    pairs, shared = pairs[smooth], shared[smooth]
+    rows, cols = [], []
+    for k in range(2):
+        a = shared[:, k]
+        ca = 3 * pairs[:, 0] + np.argmax(f[pairs[:, 0]] == a[:, None], axis=1)
+        cb = 3 * pairs[:, 1] + np.argmax(f[pairs[:, 1]] == a[:, None], axis=1)
+        rows.append(ca)
+        cols.append(cb)
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    graph = coo_matrix((np.ones(len(r)), (r, c)), shape=(3 * n_f, 3 * n_f))
+    _, group = connected_components(graph, directed=False)
+    summed = np.zeros((group.max() + 1, 3))
+    np.add.at(summed, group, weighted.reshape(-1, 3))
+    out = summed[group]
+    length = np.linalg.norm(out, axis=1, keepdims=True)
+    fallback = np.repeat(own, 3, axis=0)
+    out = np.where(length > 0, out / np.where(length > 0, length, 1.0), fallback)
+    return out.reshape(n_f, 3, 3)
