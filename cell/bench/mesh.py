@@ -22,7 +22,7 @@ from cell.bench.core import Row, median_time
 from cell.layup import tows
 from cell.layup.paths import quality
 from cell.mandrels import MeshMandrel
-from cell.mandrels.meshing import grid_faces, make_solid, strip_faces
+from cell.mandrels.meshing import height_field_solid
 from cell.resources import scenarios_path
 from cell.study import scenario
 
@@ -54,21 +54,8 @@ def fine_panel(faces: int = FACES) -> trimesh.Trimesh:
     n = max(3, int(round(np.sqrt(faces / 4.0))) + 1)  # two grids of 2 (n - 1)^2 triangles
     x = np.linspace(-g.SPAN / 2, g.SPAN / 2, n)
     y = np.linspace(-g.LENGTH / 2, g.LENGTH / 2, n)
-    xx, yy = np.meshgrid(x, y, indexing="ij")
-    top = g.EDGE + np.sqrt(g.RADIUS**2 - xx**2) - np.sqrt(g.RADIUS**2 - (g.SPAN / 2) ** 2)
-    flat = np.column_stack([xx.ravel(), yy.ravel(), np.zeros(n * n)])
-    verts = np.concatenate([flat + np.column_stack([0 * flat[:, :2], top.ravel()]), flat])
-    grid = grid_faces(n, n, periodic=False)
-    # The walls join the two grids' boundary loops, vertex for vertex.
-    ij = np.arange(n * n).reshape(n, n)
-    loop = np.concatenate([ij[0, :-1], ij[:-1, -1], ij[-1, ::-1][:-1], ij[::-1, 0][:-1]])
-    f = np.concatenate([grid, grid[:, ::-1] + n * n, strip_faces(loop, loop + n * n)])
-    # The solid is convex: a face points outward when it points away from the centroid.
-    tri = verts[f]
-    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    flip = np.einsum("ij,ij->i", normal, tri.mean(axis=1) - verts.mean(axis=0)) < 0
-    f[flip] = f[flip][:, ::-1]
-    return make_solid(verts, f)
+    arc = g.EDGE + np.sqrt(g.RADIUS**2 - x**2) - np.sqrt(g.RADIUS**2 - (g.SPAN / 2) ** 2)
+    return height_field_solid(x, y, np.repeat(arc[:, None], n, axis=1), 0.0)
 
 
 def _closest_row(mandrel: MeshMandrel, repeats: int) -> Row:

@@ -92,3 +92,31 @@ def make_solid(vertices: np.ndarray, faces: np.ndarray) -> trimesh.Trimesh:
     mesh.merge_vertices(digits_vertex=12)
     mesh.remove_unreferenced_vertices()
     return mesh
+
+
+def height_field_solid(x: np.ndarray, y: np.ndarray, top: np.ndarray, bottom: float) -> trimesh.Trimesh:
+    """A closed solid between a height field and a flat bottom: a panel mould.
+
+    Args:
+        x: Grid abscissae (n,) [m], increasing.
+        y: Grid ordinates (m,) [m], increasing.
+        top: Heights of the top surface (n, m) [m] at (x[i], y[j]), above ``bottom`` everywhere.
+        bottom: Height of the flat bottom face [m].
+
+    Returns:
+        The solid, its top and bottom two grids of 2 (n - 1)(m - 1) triangles joined by walls, wound
+        outward (normals out of the material).
+    """
+    n, m = len(x), len(y)
+    xx, yy = np.meshgrid(np.asarray(x, float), np.asarray(y, float), indexing="ij")
+    flat = np.column_stack([xx.ravel(), yy.ravel(), np.full(n * m, float(bottom))])
+    upper = flat.copy()
+    upper[:, 2] = np.asarray(top, float).ravel()
+    grid = grid_faces(n, m, periodic=False)  # normals along +z: (x, y) is right-handed
+    ij = np.arange(n * m).reshape(n, m)
+    loop = np.concatenate([ij[:-1, 0], ij[-1, :-1], ij[::-1, -1][:-1], ij[0, ::-1][:-1]])  # counter-clockwise
+    faces = np.concatenate([grid, grid[:, ::-1] + n * m, strip_faces(loop, loop + n * m)])
+    mesh = make_solid(np.concatenate([upper, flat]), faces)
+    if mesh.volume < 0:
+        mesh.invert()
+    return mesh

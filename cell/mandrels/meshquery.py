@@ -17,6 +17,7 @@ import numpy as np
 import trimesh
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 #: A barycentric coordinate below this puts the closest point on the opposite edge (for the sign).
 _ON_EDGE = 1e-9
@@ -150,9 +151,15 @@ class MeshIndex:
             return RayHits(np.zeros(0, bool), np.zeros((0, 3)), np.zeros(0), np.zeros(0, int))
         local, t, _ = tree.intersect_ray_first(self.vertices, sub_faces, o, d)
         hit = (local >= 0) & np.isfinite(t)
-        t = np.where(hit, t, np.inf)
+        face = np.where(hit, sub[np.maximum(local, 0)], -1)
+        # igl finds the face; the distance to its plane is recomputed in double precision (igl's t is
+        # good to about 1e-8 m).
+        n, v0 = self.face_normals[np.maximum(face, 0)], self.vertices[self.faces[np.maximum(face, 0), 0]]
+        along = np.einsum("ij,ij->i", n, d)
+        exact = np.einsum("ij,ij->i", n, v0 - o) / np.where(along != 0, along, 1.0)
+        t = np.where(hit, np.where(along != 0, exact, t), np.inf)
         point = np.where(hit[:, None], o + np.where(hit, t, 0.0)[:, None] * d, np.nan)
-        return RayHits(hit=hit, point=point, t=t, face=np.where(hit, sub[np.maximum(local, 0)], -1))
+        return RayHits(hit=hit, point=point, t=t, face=face)
 
 
 def _face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -171,6 +178,11 @@ def corner_normals(mesh: trimesh.Trimesh, crease_angle: float) -> np.ndarray:
     group's normal is the sum of its faces' normals weighted by Max's (1999) weights, the corner's edge
     vectors' cross product over their squared lengths, which is exact for vertices on a sphere and second
     order on any smooth surface. With ``crease_angle = 0`` every corner keeps its face's normal.
+
+    A vertex on a crease (or a corner) has only part of its fan in each group, where those weights are
+    one-sided, first order in the facet size: there the group's normal comes from a least-squares
+    quadric through the vertex, fitted to the nearby vertices of the group's smooth region
+    (`_fit_normals`).
     """
     v, f = np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
     n_f = len(f)
@@ -197,10 +209,70 @@ def corner_normals(mesh: trimesh.Trimesh, crease_angle: float) -> np.ndarray:
     r, c = np.concatenate(rows), np.concatenate(cols)
     graph = coo_matrix((np.ones(len(r)), (r, c)), shape=(3 * n_f, 3 * n_f))
     _, group = connected_components(graph, directed=False)
-    summed = np.zeros((group.max() + 1, 3))
+    n_g = group.max() + 1
+    summed = np.zeros((n_g, 3))
     np.add.at(summed, group, weighted.reshape(-1, 3))
-    out = summed[group]
-    length = np.linalg.norm(out, axis=1, keepdims=True)
-    fallback = np.repeat(own, 3, axis=0)
-    out = np.where(length > 0, out / np.where(length > 0, length, 1.0), fallback)
-    return out.reshape(n_f, 3, 3)
+    length = np.linalg.norm(summed, axis=1, keepdims=True)
+    first = np.zeros(n_g, np.int64)
+    first[group[::-1]] = np.arange(3 * n_f)[::-1]  # one corner of each group
+    fallback = own[first // 3]
+    normal = np.where(length > 0, summed / np.where(length > 0, length, 1.0), fallback)
+    # The groups of split vertices (more than one group), refitted on their smooth region.
+    corner_vertex = f.ravel()
+    vertex_of = corner_vertex[first]
+    split = np.flatnonzero(np.bincount(vertex_of, minlength=len(v))[vertex_of] > 1)
+    if len(split):
+        face_graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n_f, n_f))
+        _, region = connected_components(face_graph, directed=False)
+        reach = np.zeros(n_g)
+        edge_len = np.maximum(np.linalg.norm(e_next, axis=2), np.linalg.norm(e_prev, axis=2)).ravel()
+        np.maximum.at(reach, group, edge_len)
+        normal[split] = _fit_normals(
+            v,
+            corner_vertex,
+            region[np.arange(3 * n_f) // 3],
+            vertex_of[split],
+            region[first[split] // 3],
+            normal[split],
+            3.0 * reach[split],
+        )
+    return normal[group].reshape(n_f, 3, 3)
+
+
+#: Neighbours a quadric fit looks at, and the fewest it needs (a quadric through the vertex has 5 terms).
+_FIT_NEIGHBOURS = 24
+_FIT_MIN = 6
+
+
+def _fit_normals(
+    v: np.ndarray,
+    corner_vertex: np.ndarray,
+    corner_region: np.ndarray,
+    vertex: np.ndarray,
+    region: np.ndarray,
+    guess: np.ndarray,
+    radius: np.ndarray,
+) -> np.ndarray:
+    """Normals (G, 3) at ``vertex`` (G,) from quadrics fitted to nearby vertices of their ``region`` (G,).
+
+    A vertex of region k is any vertex of a face of k; the fit uses those within ``radius`` (G,) [m]
+    among the nearest `_FIT_NEIGHBOURS`, in a frame about ``guess`` (G, 3): h = a s^2 + b s t + c t^2 +
+    d s + e t, normal (-d, -e, 1). Too few points, or directions they do not span, keep the guess
+    (a small ridge term).
+    """
+    n_regions = int(corner_region.max()) + 1
+    member = np.unique(corner_vertex * n_regions + corner_region)
+    k = min(_FIT_NEIGHBOURS, len(v))
+    dist, idx = cKDTree(v).query(v[vertex], k=k)
+    ok = (dist <= radius[:, None]) & np.isin(idx * n_regions + region[:, None], member)
+    e1 = np.cross(guess, np.where(np.abs(guess[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]]))
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(guess, e1)
+    d = (v[idx] - v[vertex][:, None, :]) / radius[:, None, None]
+    s, t, h = (np.einsum("gkc,gc->gk", d, e) for e in (e1, e2, guess))
+    a = np.stack([s * s, s * t, t * t, s, t], axis=2) * ok[..., None]
+    m = np.einsum("gki,gkj->gij", a, a) + 1e-9 * np.eye(5)
+    coef = np.linalg.solve(m, np.einsum("gki,gk->gi", a, h * ok)[..., None])[..., 0]
+    fitted = guess - coef[:, 3:4] * e1 - coef[:, 4:5] * e2
+    fitted /= np.linalg.norm(fitted, axis=1, keepdims=True)
+    return np.where((ok.sum(axis=1) >= _FIT_MIN)[:, None], fitted, guess)

@@ -1,0 +1,77 @@
+"""Mesh queries through libigl's AABB tree: exact closest points, signs and ray casts."""
+
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+from trimesh.triangles import closest_point as triangle_closest_point
+
+from cell.mandrels import MeshMandrel
+from cell.resources import scenarios_path
+
+PANEL = scenarios_path() / "meshes" / "curved_panel.stl"
+
+
+def _near(mesh: trimesh.Trimesh, n: int, seed: int) -> np.ndarray:
+    """Points within 10 mm of the mesh's surface, seeded."""
+    rng = np.random.default_rng(seed)
+    p, face = trimesh.sample.sample_surface(mesh, n, seed=seed)
+    return np.asarray(p) + mesh.face_normals[face] * rng.uniform(-0.01, 0.01, (n, 1))
+
+
+def test_closest_points_are_exact_against_brute_force() -> None:
+    m = MeshMandrel(str(PANEL))
+    p = _near(m.trimesh, 300, seed=0)
+    q = m.query(p, signed=False)
+    tri = m.trimesh.triangles
+    for k in range(len(p)):
+        d = np.linalg.norm(triangle_closest_point(tri, np.repeat(p[k : k + 1], len(tri), 0)) - p[k], axis=1)
+        assert abs(q.distance[k] - d.min()) < 1e-12
+    np.testing.assert_allclose(np.linalg.norm(q.point - p, axis=1), q.distance, atol=1e-12)
+
+
+def test_closest_points_agree_with_trimesh_where_it_is_exact() -> None:
+    """trimesh's closest point is approximate: it is never nearer, and where it is as near, the same point."""
+    m = MeshMandrel(str(PANEL))
+    p = _near(m.trimesh, 3000, seed=1)
+    q = m.query(p, signed=False)
+    cp, dist, _ = trimesh.proximity.closest_point(m.trimesh, p)
+    assert np.all(q.distance <= dist + 1e-12)
+    same = np.abs(dist - q.distance) < 1e-12
+    assert same.mean() > 0.5
+    np.testing.assert_allclose(q.point[same], cp[same], atol=1e-9)
+
+
+def test_the_sign_is_ray_containment_and_restricted_queries_keep_the_whole_solids_sign() -> None:
+    m = MeshMandrel(str(PANEL))
+    rng = np.random.default_rng(2)
+    lo, hi = m.trimesh.bounds
+    p = rng.uniform(lo - 0.01, hi + 0.01, (4000, 3))
+    q = m.query(p)
+    clear = np.abs(q.distance) > 1e-6
+    np.testing.assert_array_equal((q.distance < 0)[clear], m.trimesh.contains(p[clear]))
+    np.testing.assert_array_equal(m.contains(p)[clear], m.trimesh.contains(p[clear]))
+    top = m.query(p, patches=m.layup_patches)
+    np.testing.assert_array_equal(np.sign(top.distance)[clear], np.sign(q.distance)[clear])
+    assert np.isin(top.patch, m.layup_faces).all()
+    assert np.all(np.abs(top.distance) >= np.abs(q.distance) - 1e-15)
+
+
+def test_rays_hit_the_panel_where_its_surface_is() -> None:
+    m = MeshMandrel(str(PANEL))
+    rng = np.random.default_rng(3)
+    xy = rng.uniform(-0.045, 0.045, (500, 2))
+    origin = np.column_stack([xy, np.full(500, 0.2)])
+    hits = m.ray_cast(origin, np.tile([0.0, 0.0, -2.0], (500, 1)))
+    assert hits.hit.all()
+    # The top is a 200 mm arc whose edges are 20 mm above the base: z = 20 + sqrt(R^2 - x^2) - sqrt(R^2 - 50.8^2) mm,
+    # up to the chord sagitta of its 160 facets (and the STL's single-precision vertices, 1e-8 m).
+    r, half = 0.2, 0.0508
+    z = 0.02 + np.sqrt(r**2 - xy[:, 0] ** 2) - np.sqrt(r**2 - half**2)
+    chord = 2 * half / 160 * r / np.sqrt(r**2 - half**2)  # the steepest facet's
+    sagitta = chord**2 / (8 * r)
+    assert np.all((hits.point[:, 2] <= z + 1e-8) & (hits.point[:, 2] >= z - sagitta - 1e-8))
+    np.testing.assert_allclose(hits.t, 0.2 - hits.point[:, 2], atol=1e-12)
+    np.testing.assert_allclose(m.query(hits.point, signed=False).distance, 0.0, atol=1e-12)
+    miss = m.ray_cast(origin, np.tile([0.0, 0.0, 1.0], (500, 1)))
+    assert not miss.hit.any() and np.all(miss.face == -1) and np.isinf(miss.t).all()
