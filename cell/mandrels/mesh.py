@@ -323,7 +323,7 @@ def load_mesh(path: str | Path, scale: float = 1.0, max_bytes: int = MAX_MESH_BY
             f"mesh file {name} has {int((~finite).sum())} of {len(finite)} vertices that are NaN or infinite; "
             "expected finite vertex coordinates"
         )
-    mesh = loaded.copy()
+    mesh = loaded
     mesh.process()
     mesh.apply_scale(scale)
     return mesh

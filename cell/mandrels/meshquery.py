@@ -69,15 +69,14 @@ class MeshIndex:
         self.vertices = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
         self.faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
         self.face_normals = _face_normals(self.vertices, self.faces)
-        self.corner_normals = corner_normals(mesh, crease_angle)
+        self.corner_normals = corner_normals(mesh, crease_angle, self.face_normals)
         self.vertex_pseudonormals = igl.per_vertex_normals(
             self.vertices, self.faces, igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE, self.face_normals
         )
         # Edge pseudonormals: the sum of the normals of the faces that share the edge, per face edge
         # (edge k of a face runs from its vertex k to vertex k + 1, trimesh's `edges` order).
         inverse = mesh.edges_unique_inverse
-        summed = np.zeros((len(mesh.edges_unique), 3))
-        np.add.at(summed, inverse, np.repeat(self.face_normals, 3, axis=0))
+        summed = _sum_rows(inverse, np.repeat(self.face_normals, 3, axis=0), len(mesh.edges_unique))
         self.edge_pseudonormals = summed[inverse]
         # A face of zero area adds no closest point its neighbours lack (and has no normal): not in a tree.
         self._usable = np.linalg.norm(self.face_normals, axis=1) > 0.5
@@ -162,6 +161,11 @@ class MeshIndex:
         return RayHits(hit=hit, point=point, t=t, face=face)
 
 
+def _sum_rows(index: np.ndarray, rows: np.ndarray, n: int) -> np.ndarray:
+    """Sums (n, 3) of ``rows`` (M, 3) by ``index`` (M,): ``np.add.at``, as three faster bincounts."""
+    return np.column_stack([np.bincount(index, weights=rows[:, k], minlength=n) for k in range(3)])
+
+
 def _face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Unit face normals (F, 3) from the winding; zero for a face of zero area."""
     tri = vertices[faces]
@@ -170,7 +174,7 @@ def _face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return np.where(length > 0, n / np.where(length > 0, length, 1.0), 0.0)
 
 
-def corner_normals(mesh: trimesh.Trimesh, crease_angle: float) -> np.ndarray:
+def corner_normals(mesh: trimesh.Trimesh, crease_angle: float, face_normals: np.ndarray | None = None) -> np.ndarray:
     """Per-corner unit normals (F, 3, 3): corner k of face f is ``out[f, k]``.
 
     The corners around a vertex fall into smoothing groups: two faces that share an edge at a dihedral
@@ -187,12 +191,12 @@ def corner_normals(mesh: trimesh.Trimesh, crease_angle: float) -> np.ndarray:
     v, f = np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
     n_f = len(f)
     tri = v[f]
-    e_next = np.roll(tri, -1, axis=1) - tri  # corner k: towards vertex k + 1
-    e_prev = np.roll(tri, 1, axis=1) - tri  # corner k: towards vertex k - 1
+    e_next = tri[:, [1, 2, 0]] - tri  # corner k: towards vertex k + 1
+    e_prev = tri[:, [2, 0, 1]] - tri  # corner k: towards vertex k - 1
     cross = np.cross(e_next, e_prev)
     scale = np.einsum("fkc,fkc->fk", e_next, e_next) * np.einsum("fkc,fkc->fk", e_prev, e_prev)
     weighted = np.where(scale[..., None] > 0, cross / np.where(scale > 0, scale, 1.0)[..., None], 0.0)
-    own = _face_normals(v, f)
+    own = _face_normals(v, f) if face_normals is None else face_normals
     # Smoothing groups: connected components of corners joined across smooth edges.
     pairs = np.asarray(mesh.face_adjacency, np.int64).reshape(-1, 2)
     angles = np.asarray(mesh.face_adjacency_angles, float)
@@ -210,8 +214,7 @@ def corner_normals(mesh: trimesh.Trimesh, crease_angle: float) -> np.ndarray:
     graph = coo_matrix((np.ones(len(r)), (r, c)), shape=(3 * n_f, 3 * n_f))
     _, group = connected_components(graph, directed=False)
     n_g = group.max() + 1
-    summed = np.zeros((n_g, 3))
-    np.add.at(summed, group, weighted.reshape(-1, 3))
+    summed = _sum_rows(group, weighted.reshape(-1, 3), n_g)
     length = np.linalg.norm(summed, axis=1, keepdims=True)
     first = np.zeros(n_g, np.int64)
     first[group[::-1]] = np.arange(3 * n_f)[::-1]  # one corner of each group
