@@ -11,6 +11,7 @@ sharper than the crease angle belong to different smoothing groups and are not a
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import igl
 import numpy as np
@@ -66,22 +67,34 @@ class MeshIndex:
     """
 
     def __init__(self, mesh: trimesh.Trimesh, crease_angle: float) -> None:
+        self.mesh = mesh
+        self.crease_angle = crease_angle
         self.vertices = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
         self.faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
         self.face_normals = _face_normals(self.vertices, self.faces)
-        self.corner_normals = corner_normals(mesh, crease_angle, self.face_normals)
-        self.vertex_pseudonormals = igl.per_vertex_normals(
-            self.vertices, self.faces, igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE, self.face_normals
-        )
-        # Edge pseudonormals: the sum of the normals of the faces that share the edge, per face edge
-        # (edge k of a face runs from its vertex k to vertex k + 1, trimesh's `edges` order).
-        inverse = mesh.edges_unique_inverse
-        summed = _sum_rows(inverse, np.repeat(self.face_normals, 3, axis=0), len(mesh.edges_unique))
-        self.edge_pseudonormals = summed[inverse]
         # A face of zero area adds no closest point its neighbours lack (and has no normal): not in a tree.
         self._usable = np.linalg.norm(self.face_normals, axis=1) > 0.5
         self._trees: dict[object, tuple[igl.AABB, np.ndarray, np.ndarray]] = {}
         self._keys: dict[int, tuple[np.ndarray, object]] = {}
+
+    @cached_property
+    def corner_normals(self) -> np.ndarray:
+        """Smooth per-corner unit normals (F, 3, 3) (`corner_normals`)."""
+        return corner_normals(self.mesh, self.crease_angle, self.face_normals)
+
+    @cached_property
+    def vertex_pseudonormals(self) -> np.ndarray:
+        """Angle-weighted vertex normals (V, 3), for the sign at a vertex."""
+        return igl.per_vertex_normals(
+            self.vertices, self.faces, igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE, self.face_normals
+        )
+
+    @cached_property
+    def edge_pseudonormals(self) -> np.ndarray:
+        """Per face edge (3 F, 3), the sum of the normals of the faces that share it, for the sign on an
+        edge; edge 3 f + k runs from vertex k of face f to vertex k + 1 (trimesh's ``edges`` order)."""
+        inverse = self.mesh.edges_unique_inverse
+        return _sum_rows(inverse, np.repeat(self.face_normals, 3, axis=0), len(self.mesh.edges_unique))[inverse]
 
     def _tree(self, faces: np.ndarray | None) -> tuple[igl.AABB, np.ndarray, np.ndarray]:
         """The tree over ``faces`` (None: every usable face), built on first use and kept."""
