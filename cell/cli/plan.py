@@ -66,6 +66,7 @@ def report_of(scenario: Path, mandrel: Mandrel, program: ToolPath, q: Quality) -
         "scenario": str(scenario),
         "mandrel": mandrel.kind,
         "mandrel_repr": repr(mandrel),
+        "surface_normal": mandrel.normal_model,
         "pattern": program.pattern,
         "course_width_mm": program.course_width * 1e3,
         "tows": program.tows,

@@ -83,6 +83,11 @@ class Mandrel(abc.ABC):
     def _patches(self) -> tuple[Patch, ...]:
         """The patches, built once (`patches` caches them)."""
 
+    @property
+    def normal_model(self) -> str:
+        """Which normal the planning and the roller normal check use, in words (for reports)."""
+        return "exact: the analytic surface's normal"
+
     def source_files(self) -> tuple[Path, ...]:
         """The files the mandrel is read from (none for an analytic one): inputs a results folder may not hold."""
         return ()

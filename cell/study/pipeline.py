@@ -102,6 +102,8 @@ class Summary:
         quality: The path's course-level AFP quality measures.
         tow_quality: The per-tow quality the process checks judge.
         simulated: The simulated figures; None when the program was not executable.
+        surface_normal: Which surface normal the planning and the roller normal check use
+            (`Mandrel.normal_model`).
     """
 
     scenario: str
@@ -122,6 +124,7 @@ class Summary:
     quality: paths.Quality
     tow_quality: TowQuality
     simulated: Simulated | None
+    surface_normal: str = ""
 
     def as_dict(self) -> dict[str, object]:
         """The `summary.json` content (simulated figures only for a simulated run), JSON-ready."""
@@ -169,6 +172,7 @@ class Summary:
                 "valid": self.valid,
                 "quality": self.quality.as_dict(),
                 "tow_quality": self.tow_quality.as_dict(),
+                "surface_normal": self.surface_normal,
             }
         )
         return out
@@ -333,6 +337,7 @@ def summarize(
         quality=paths.quality(path, scenario.mandrel),
         tow_quality=tq,
         simulated=sim,
+        surface_normal=scenario.mandrel.normal_model,
     )
 
 

@@ -369,6 +369,8 @@ def _rows(summary: dict) -> list[tuple[str, str]]:
     ):
         if key in s:
             rows.append((label, _fmt(s[key], unit)))
+    if s.get("surface_normal"):
+        rows.append(("surface normal (planning and normal check)", str(s["surface_normal"])))
     rows.append(("collisions", _fmt(len(s.get("collisions", [])))))
     rows.append(("MuJoCo warnings", _fmt(sum(s.get("warnings", {}).values()))))
     if s.get("unreachable"):

@@ -7,7 +7,7 @@ import pytest
 import trimesh
 
 from cell.errors import ConfigError
-from cell.mandrels import MeshMandrel, mandrel_from_table
+from cell.mandrels import MeshMandrel, Plate, mandrel_from_table
 from cell.mandrels.meshing import fan_faces, grid_faces, height_field_solid, make_solid
 
 H = 0.002  # facet size of the test meshes [m]: an ordinary export resolution
@@ -125,3 +125,11 @@ def test_a_crease_angle_out_of_range_is_refused(tmp_path, deg) -> None:
     trimesh.creation.box(extents=(50, 50, 20)).export(tmp_path / "b.stl")
     with pytest.raises(ConfigError, match="crease_angle_deg"):
         mandrel_from_table({"kind": "mesh", "path": "b.stl", "crease_angle_deg": deg}, "s.toml", tmp_path)
+
+
+def test_the_reports_name_the_normal_in_use(tmp_path) -> None:
+    box = trimesh.creation.box(extents=(0.05, 0.05, 0.02))
+    assert "smooth" in _mandrel(box, tmp_path, "box").normal_model
+    assert "30 deg" in _mandrel(box, tmp_path, "box").normal_model
+    assert "facet" in _mandrel(box, tmp_path, "box0", crease_angle=0.0).normal_model
+    assert "analytic" in Plate(0.1, 0.1, 0.01).normal_model

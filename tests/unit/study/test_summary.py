@@ -35,8 +35,9 @@ SIMULATED = HEAD + [
     "sim_wall_time_s",
     "realtime_factor",
 ]
-#: The verdicts close every summary: each check, the failed process checks, the machine's verdict and the full one.
-TAIL = ["checks", "failed_checks", "mechanical_valid", "valid", "quality", "tow_quality"]
+#: The verdicts close every summary: each check, the failed process checks, the machine's verdict and the full one,
+#: then which surface normal the planning and the normal check used.
+TAIL = ["checks", "failed_checks", "mechanical_valid", "valid", "quality", "tow_quality", "surface_normal"]
 SIMULATED += TAIL
 UNSIMULATED = HEAD + ["collisions", "warnings", "wall_time_s", *TAIL]
 
