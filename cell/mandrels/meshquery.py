@@ -22,6 +22,8 @@ from scipy.spatial import cKDTree
 
 #: A barycentric coordinate below this puts the closest point on the opposite edge (for the sign).
 _ON_EDGE = 1e-9
+#: Trees over face subsets kept per mesh (the layup surface's and a few per-course ones).
+_KEPT = 16
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,7 +107,11 @@ class MeshIndex:
         else:
             key = (len(faces), hash(faces.tobytes()))
             self._keys[id(faces)] = (faces, key)  # holding the array keeps its id from being reused
+            if len(self._keys) > _KEPT:
+                self._keys.pop(next(iter(self._keys)))
         if key not in self._trees:
+            if len(self._trees) > _KEPT:  # the oldest subset's tree goes (the whole mesh's stays)
+                self._trees.pop(next(k for k in self._trees if k != "all"))
             sub = np.flatnonzero(self._usable) if faces is None else faces[self._usable[faces]]
             sub_faces = np.ascontiguousarray(self.faces[sub])
             tree = igl.AABB()

@@ -9,6 +9,7 @@ import trimesh
 from cell.errors import ConfigError
 from cell.mandrels import MeshMandrel, Plate, mandrel_from_table
 from cell.mandrels.meshing import fan_faces, grid_faces, height_field_solid, make_solid
+from cell.sim import checks
 
 H = 0.002  # facet size of the test meshes [m]: an ordinary export resolution
 TOL_DEG = 0.05  # the issue's bound on the normal error
@@ -133,3 +134,34 @@ def test_the_reports_name_the_normal_in_use(tmp_path) -> None:
     assert "30 deg" in _mandrel(box, tmp_path, "box").normal_model
     assert "facet" in _mandrel(box, tmp_path, "box0", crease_angle=0.0).normal_model
     assert "analytic" in Plate(0.1, 0.1, 0.01).normal_model
+
+
+def test_the_roller_normal_check_sees_the_smooth_normal(tmp_path) -> None:
+    """`cell.sim.checks.geometric` on a sphere mesh: a roller along the analytic normal is within 0.05 deg."""
+    radius, centre = 0.05, np.array([0.0, 0.0, 0.05])
+    ico = trimesh.creation.icosphere(subdivisions=5, radius=radius)
+    ico.apply_translation(centre)
+    m = _mandrel(ico, tmp_path, "sphere")
+    rng = np.random.default_rng(5)
+    d = rng.normal(size=(500, 3))
+    d[:, 2] = np.abs(d[:, 2]) + 0.5  # the upper half: the layup surface under 80 deg of tilt
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    # Tool frames: z into the surface (along -n), x any tangent, at the analytic surface point.
+    x = np.cross(d, [0.0, 1.0, 0.0])
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    pose = np.tile(np.eye(4), (500, 1, 1))
+    pose[:, :3, 0], pose[:, :3, 1], pose[:, :3, 2] = x, np.cross(-d, x), -d
+    pose[:, :3, 3] = centre + radius * d
+    geo = checks.geometric(m, pose, pose)
+    assert geo.normal_error_deg.max() < TOL_DEG
+    facet = checks.geometric(_mandrel(ico, tmp_path, "facet", crease_angle=0.0), pose, pose)
+    assert facet.normal_error_deg.max() > 10 * TOL_DEG
+
+
+def test_a_height_field_solid_is_closed_outward_and_has_the_analytic_volume() -> None:
+    x, y = np.linspace(-0.05, 0.05, 21), np.linspace(-0.03, 0.03, 13)
+    slope = height_field_solid(x, y, 0.02 + 0.1 * x[:, None] + 0 * y[None, :], 0.0)
+    assert slope.is_watertight and slope.is_winding_consistent
+    assert slope.volume == pytest.approx(0.1 * 0.06 * 0.02, rel=1e-12)  # the plane's mean height is 20 mm
+    top = slope.face_normals[:, 2] > 0.5
+    np.testing.assert_allclose(slope.face_normals[top], np.tile([-0.1, 0, 1] / np.sqrt(1.01), (top.sum(), 1)))

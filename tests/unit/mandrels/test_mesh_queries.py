@@ -75,3 +75,18 @@ def test_rays_hit_the_panel_where_its_surface_is() -> None:
     np.testing.assert_allclose(m.query(hits.point, signed=False).distance, 0.0, atol=1e-12)
     miss = m.ray_cast(origin, np.tile([0.0, 0.0, 1.0], (500, 1)))
     assert not miss.hit.any() and np.all(miss.face == -1) and np.isinf(miss.t).all()
+
+
+def test_restricted_queries_use_their_faces_only_and_keep_a_bounded_cache() -> None:
+    m = MeshMandrel(str(PANEL))
+    p = _near(m.trimesh, 200, seed=4)
+    rng = np.random.default_rng(5)
+    for _ in range(40):
+        faces = rng.choice(len(m.trimesh.faces), 50, replace=False)
+        q = m.query(p, signed=False, patches=[int(f) for f in faces])
+        assert np.isin(q.patch, faces).all()
+        tri = m.trimesh.triangles[faces]
+        k = 7
+        d = np.linalg.norm(triangle_closest_point(tri, np.repeat(p[k : k + 1], len(tri), 0)) - p[k], axis=1)
+        assert abs(q.distance[k] - d.min()) < 1e-12
+    assert len(m.index._trees) <= 17 and len(m.index._keys) <= 17
