@@ -164,7 +164,7 @@ class MeshMandrel(Mandrel):
 
     @cached_property
     def layup_patches(self) -> tuple[int, ...]:
-        return tuple(int(i) for i in self.layup_faces)
+        return tuple(self.layup_faces.tolist())
 
     def surface(self, name: str) -> NoReturn:
         raise ModelError(f"a mesh mandrel ({self.path}) has no parametric form; use query() instead")

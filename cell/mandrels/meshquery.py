@@ -283,9 +283,12 @@ def _fit_normals(
     (a small ridge term).
     """
     n_regions = int(corner_region.max()) + 1
-    member = np.unique(corner_vertex * n_regions + corner_region)
     k = min(_FIT_NEIGHBOURS, len(v))
     dist, idx = cKDTree(v).query(v[vertex], k=k)
+    near = np.zeros(len(v), bool)
+    near[idx] = True
+    seen = near[corner_vertex]  # only the corners at candidate vertices say which regions they touch
+    member = np.unique(corner_vertex[seen] * n_regions + corner_region[seen])
     ok = (dist <= radius[:, None]) & np.isin(idx * n_regions + region[:, None], member)
     e1 = np.cross(guess, np.where(np.abs(guess[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]]))
     e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
