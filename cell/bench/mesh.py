@@ -8,9 +8,11 @@ with walls, about 0.5 mm facets, written into a temporary folder as a binary STL
 from __future__ import annotations
 
 import importlib.util
+import statistics
 import tempfile
 import time
 import tomllib
+from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 from types import ModuleType
@@ -58,21 +60,38 @@ def fine_panel(faces: int = FACES) -> trimesh.Trimesh:
     return height_field_solid(x, y, np.repeat(arc[:, None], n, axis=1), 0.0)
 
 
+def _timed(fn: Callable[[], object], repeats: int) -> tuple[float, float, list[float]]:
+    """Median wall and CPU time [s] of ``fn()`` (`median_time`), and the wall samples.
+
+    The CPU time tells a loaded machine from a slow query: on a shared machine the wall time can be
+    several times the CPU time of the same single-threaded work.
+    """
+    cpu: list[float] = []
+
+    def run() -> None:
+        c0 = time.process_time()
+        fn()
+        cpu.append(time.process_time() - c0)
+
+    wall, samples = median_time(run, repeats)
+    return wall, statistics.median(cpu[1:]), samples
+
+
 def _closest_row(mandrel: MeshMandrel, repeats: int) -> Row:
     mesh = mandrel.trimesh
     rng = np.random.default_rng(0)
-    p, face = trimesh.sample.sample_surface(mesh, QUERIES, seed=1)
-    p = np.asarray(p) + mesh.face_normals[face] * rng.uniform(-QUERY_OFFSET, QUERY_OFFSET, (QUERIES, 1))
+    on, face = trimesh.sample.sample_surface(mesh, QUERIES, seed=1)
+    on = np.asarray(on)
+    p = on + mesh.face_normals[face] * rng.uniform(-QUERY_OFFSET, QUERY_OFFSET, (QUERIES, 1))
     index = mandrel.index
     index.closest(p[:10])  # the tree is built once per mandrel, not per query batch
-    cpu0, wall0 = time.process_time(), time.perf_counter()
-    fast, samples = median_time(partial(index.closest, p), repeats)
-    # igl's AABB query runs on the calling thread: its CPU time equals its wall time (one thread).
-    cpu_per_wall = (time.process_time() - cpu0) / (time.perf_counter() - wall0)
+    # igl's AABB query runs on the calling thread (one thread): its CPU time is its wall time, unloaded.
+    wall, cpu, samples = _timed(partial(index.closest, p), repeats)
+    wall_on, cpu_on, _ = _timed(partial(index.closest, on), repeats)
     t0 = time.perf_counter()
     trimesh.proximity.closest_point(mesh, p[:BASELINE_QUERIES])
     slow = time.perf_counter() - t0
-    rate, baseline = QUERIES / fast, BASELINE_QUERIES / slow
+    rate, baseline = QUERIES / wall, BASELINE_QUERIES / slow
     return Row(
         "mesh_closest_points_per_s",
         rate,
@@ -81,7 +100,10 @@ def _closest_row(mandrel: MeshMandrel, repeats: int) -> Row:
         extra={
             "faces": len(mesh.faces),
             "queries": QUERIES,
-            "cpu_per_wall": cpu_per_wall,
+            "query_offset_mm": 1e3 * QUERY_OFFSET,
+            "points_per_cpu_s": QUERIES / cpu,
+            "on_surface_points_per_s": QUERIES / wall_on,
+            "on_surface_points_per_cpu_s": QUERIES / cpu_on,
             "trimesh_points_per_s": baseline,
             "ratio_to_trimesh": rate / baseline,
             "samples_s": samples,
@@ -101,8 +123,15 @@ def _plan_row(stl: Path, folder: Path, repeats: int) -> Row:
         sc = scenario.load(toml, simulate=False)
         quality(tows.plan(sc.mandrel, sc.layup), sc.mandrel)
 
-    median, samples = median_time(plan, repeats)
-    return Row("plan_mesh_160k_s", median, "s", goal=GOAL_PLAN_S, higher_is_better=False, extra={"samples_s": samples})
+    wall, cpu, samples = _timed(plan, repeats)
+    return Row(
+        "plan_mesh_160k_s",
+        wall,
+        "s",
+        goal=GOAL_PLAN_S,
+        higher_is_better=False,
+        extra={"cpu_s": cpu, "samples_s": samples},
+    )
 
 
 def rows(repeats: int) -> list[Row]:
