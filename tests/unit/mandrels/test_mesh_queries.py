@@ -90,3 +90,12 @@ def test_restricted_queries_use_their_faces_only_and_keep_a_bounded_cache() -> N
         d = np.linalg.norm(triangle_closest_point(tri, np.repeat(p[k : k + 1], len(tri), 0)) - p[k], axis=1)
         assert abs(q.distance[k] - d.min()) < 1e-12
     assert len(m.index._trees) <= 17 and len(m.index._keys) <= 17
+
+
+def test_a_large_batch_in_morton_order_gives_each_point_its_own_answer() -> None:
+    m = MeshMandrel(str(PANEL))
+    p = _near(m.trimesh, 6000, seed=6)
+    whole = m.index.closest(p)  # sorted along a Z curve inside
+    parts = [m.index.closest(p[k : k + 1000]) for k in range(0, 6000, 1000)]  # small batches: as given
+    np.testing.assert_array_equal(whole.point, np.concatenate([c.point for c in parts]))
+    np.testing.assert_array_equal(whole.face, np.concatenate([c.face for c in parts]))
