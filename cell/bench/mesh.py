@@ -53,7 +53,8 @@ def _generator() -> ModuleType:
 def fine_panel(faces: int = FACES) -> trimesh.Trimesh:
     """The curved panel [mm] meshed with about ``faces`` triangles, near-square facets on top and bottom."""
     g = _generator()
-    n = max(3, int(round(np.sqrt(faces / 4.0))) + 1)  # two grids of 2 (n - 1)^2 triangles
+    # Two grids of 2 (n - 1)^2 triangles and walls of 8 (n - 1): 4 m^2 + 8 m faces for m = n - 1.
+    n = max(3, int(round(np.sqrt(4.0 + faces) / 2.0)))
     x = np.linspace(-g.SPAN / 2, g.SPAN / 2, n)
     y = np.linspace(-g.LENGTH / 2, g.LENGTH / 2, n)
     arc = g.EDGE + np.sqrt(g.RADIUS**2 - x**2) - np.sqrt(g.RADIUS**2 - (g.SPAN / 2) ** 2)

@@ -6,6 +6,7 @@ import numpy as np
 import trimesh
 from trimesh.triangles import closest_point as triangle_closest_point
 
+from cell.bench.mesh import fine_panel
 from cell.mandrels import MeshMandrel
 from cell.resources import scenarios_path
 
@@ -99,3 +100,15 @@ def test_a_large_batch_in_morton_order_gives_each_point_its_own_answer() -> None
     parts = [m.index.closest(p[k : k + 1000]) for k in range(0, 6000, 1000)]  # small batches: as given
     np.testing.assert_array_equal(whole.point, np.concatenate([c.point for c in parts]))
     np.testing.assert_array_equal(whole.face, np.concatenate([c.face for c in parts]))
+
+
+def test_the_benchs_fine_panel_is_the_bundled_panels_shape() -> None:
+    fine = fine_panel(faces=4000)  # the bench uses 160,000
+    assert fine.is_watertight and fine.is_winding_consistent and fine.volume > 0
+    assert abs(len(fine.faces) - 4000) < 0.05 * 4000
+    bundled = MeshMandrel(str(PANEL)).trimesh
+    np.testing.assert_allclose(fine.bounds[0] * 1e-3, bundled.bounds[0], atol=1e-8)
+    np.testing.assert_allclose(fine.bounds[1, :2] * 1e-3, bundled.bounds[1, :2], atol=1e-8)
+    # Its vertices lie on the bundled panel's surface, up to that panel's 160-facet chord sagitta.
+    d = MeshMandrel(str(PANEL)).query(fine.vertices * 1e-3, signed=False).distance
+    assert d.max() < 3e-7
