@@ -289,6 +289,8 @@ def corner_normals(mesh: trimesh.Trimesh, crease_angle: float, face_normals: np.
 #: Neighbours a quadric fit looks at, and the fewest it needs (a quadric through the vertex has 5 terms).
 _FIT_NEIGHBOURS = 24
 _FIT_MIN = 6
+#: A fitted normal is kept only within 30 deg of its group's weighted face normals (cosine).
+_FIT_AGREE = float(np.cos(np.radians(30.0)))
 
 
 def _fit_normals(
@@ -305,7 +307,7 @@ def _fit_normals(
     A vertex of region k is any vertex of a face of k; the fit uses those within ``radius`` (G,) [m]
     among the nearest `_FIT_NEIGHBOURS`, in a frame about ``guess`` (G, 3): h = a s^2 + b s t + c t^2 +
     d s + e t, normal (-d, -e, 1). Too few points, or directions they do not span, keep the guess
-    (a small ridge term).
+    (a small ridge term), and so does a fit more than 30 deg off it.
     """
     n_regions = int(corner_region.max()) + 1
     k = min(_FIT_NEIGHBOURS, len(v))
@@ -325,4 +327,6 @@ def _fit_normals(
     coef = np.linalg.solve(m, np.einsum("gki,gk->gi", a, h * ok)[..., None])[..., 0]
     fitted = guess - coef[:, 3:4] * e1 - coef[:, 4:5] * e2
     fitted /= np.linalg.norm(fitted, axis=1, keepdims=True)
-    return np.where((ok.sum(axis=1) >= _FIT_MIN)[:, None], fitted, guess)
+    # A fit far off its faces' own normal is a bad fit (a sliver fan, a fold): keep the guess there.
+    trusted = (ok.sum(axis=1) >= _FIT_MIN) & (np.einsum("gc,gc->g", fitted, guess) > _FIT_AGREE)
+    return np.where(trusted[:, None], fitted, guess)
