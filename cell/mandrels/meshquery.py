@@ -318,7 +318,7 @@ def _fit_normals(
     member = np.unique(corner_vertex[seen] * n_regions + corner_region[seen])
     ok = (dist <= radius[:, None]) & np.isin(idx * n_regions + region[:, None], member)
     e1 = np.cross(guess, np.where(np.abs(guess[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]]))
-    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e1 /= np.maximum(np.linalg.norm(e1, axis=1, keepdims=True), 1e-300)  # zero for a zero guess: kept
     e2 = np.cross(guess, e1)
     d = (v[idx] - v[vertex][:, None, :]) / radius[:, None, None]
     s, t, h = (np.einsum("gkc,gc->gk", d, e) for e in (e1, e2, guess))
@@ -326,7 +326,7 @@ def _fit_normals(
     m = np.einsum("gki,gkj->gij", a, a) + 1e-9 * np.eye(5)
     coef = np.linalg.solve(m, np.einsum("gki,gk->gi", a, h * ok)[..., None])[..., 0]
     fitted = guess - coef[:, 3:4] * e1 - coef[:, 4:5] * e2
-    fitted /= np.linalg.norm(fitted, axis=1, keepdims=True)
+    fitted /= np.maximum(np.linalg.norm(fitted, axis=1, keepdims=True), 1e-300)
     # A fit far off its faces' own normal is a bad fit (a sliver fan, a fold): keep the guess there.
     trusted = (ok.sum(axis=1) >= _FIT_MIN) & (np.einsum("gc,gc->g", fitted, guess) > _FIT_AGREE)
     return np.where(trusted[:, None], fitted, guess)

@@ -112,3 +112,28 @@ def test_the_benchs_fine_panel_is_the_bundled_panels_shape() -> None:
     # Its vertices lie on the bundled panel's surface, up to that panel's 160-facet chord sagitta.
     d = MeshMandrel(str(PANEL)).query(fine.vertices * 1e-3, signed=False).distance
     assert d.max() < 3e-7
+
+
+def test_a_zero_area_face_among_good_ones_changes_no_answer(tmp_path) -> None:
+    """A box whose top has a collinear sliver (closing a split edge): same queries as the plain box."""
+    box = trimesh.creation.box(extents=(0.1, 0.08, 0.02))
+    box.apply_translation((0, 0, 0.01))
+    v, f = np.asarray(box.vertices), np.asarray(box.faces)
+    top = int(np.flatnonzero(box.face_normals[:, 2] > 0.5)[0])
+    a, b, c = f[top]
+    v = np.concatenate([v, [(v[b] + v[c]) / 2]])
+    mid = len(v) - 1
+    f = np.concatenate([np.delete(f, top, axis=0), [[a, b, mid], [a, mid, c], [b, c, mid]]])
+    lines = [f"v {x!r} {y!r} {z!r}" for x, y, z in v.tolist()] + [f"f {i + 1} {j + 1} {k + 1}" for i, j, k in f]
+    (tmp_path / "sliver.obj").write_text("\n".join(lines) + "\n")
+    sliver = MeshMandrel(str(tmp_path / "sliver.obj"), units="m", mount="file")
+    assert (sliver.trimesh.area_faces == 0).sum() == 1 and sliver.trimesh.is_watertight
+    box.export(tmp_path / "box.ply")
+    plain = MeshMandrel(str(tmp_path / "box.ply"), units="m", mount="file")
+    p = np.random.default_rng(7).uniform((-0.06, -0.05, -0.01), (0.06, 0.05, 0.03), (2000, 3))
+    qs, qp = sliver.query(p), plain.query(p)
+    np.testing.assert_allclose(qs.distance, qp.distance, atol=1e-9)
+    # Where the closest point is on one face (not a tie on a box edge), the same normal.
+    inner = plain.index.closest(p).bary.min(axis=1) > 1e-6
+    np.testing.assert_allclose(qs.normal[inner], qp.normal[inner], atol=1e-9)
+    np.testing.assert_array_equal(sliver.contains(p), plain.contains(p))
