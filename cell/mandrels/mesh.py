@@ -129,7 +129,7 @@ class MeshMandrel(Mandrel):
             )
         if not mesh.is_winding_consistent:
             raise ConfigError(None, "path", self.path, "a mesh with consistently wound faces (its winding is mixed)")
-        if mesh.is_watertight and mesh.volume < 0:
+        if mesh.is_watertight and _volume(mesh) < 0:
             raise ConfigError(
                 None, "path", self.path, "outward-facing triangles (the mesh is inside out: its volume is negative)"
             )
@@ -275,6 +275,12 @@ class MeshMandrel(Mandrel):
 
     def _inertia_resolution(self) -> float:
         return 0.0
+
+
+def _volume(mesh: Trimesh) -> float:
+    """Signed volume [m^3] of a closed mesh (negative when it is inside out), without the inertia."""
+    props = trimesh.triangles.mass_properties(mesh.triangles, crosses=mesh.triangles_cross, skip_inertia=True)
+    return float(props.volume)
 
 
 def _sub_centroids(k: int) -> np.ndarray:

@@ -264,10 +264,13 @@ def corner_normals(mesh: trimesh.Trimesh, crease_angle: float, face_normals: np.
     first[group[::-1]] = np.arange(3 * n_f)[::-1]  # one corner of each group
     fallback = own[first // 3]
     normal = np.where(length > 0, summed / np.where(length > 0, length, 1.0), fallback)
-    # The groups of split vertices (more than one group), refitted on their smooth region.
+    # The groups of split vertices (more than one group), refitted on their smooth region; not where a
+    # group's faces are coplanar (a wall, a flat bottom): there the weighted normal is already exact.
     corner_vertex = f.ravel()
     vertex_of = corner_vertex[first]
-    split = np.flatnonzero(np.bincount(vertex_of, minlength=len(v))[vertex_of] > 1)
+    bend = np.zeros(n_g)
+    np.maximum.at(bend, group, 1.0 - np.einsum("ic,ic->i", np.repeat(own, 3, axis=0), normal[group]))
+    split = np.flatnonzero((np.bincount(vertex_of, minlength=len(v))[vertex_of] > 1) & (bend > 1e-12))
     if len(split):
         face_graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n_f, n_f))
         _, region = connected_components(face_graph, directed=False)
