@@ -3,6 +3,12 @@
 The fine panel is the bundled curved panel's shape (`scenarios/meshes/make_curved_panel.py`: a 101.6 mm
 square block whose top is a 200 mm radius arc, 20 mm thick at the edges) meshed as two height-field grids
 with walls, about 0.5 mm facets, written into a temporary folder as a binary STL.
+
+Rows: `mesh_closest_points_per_s` (200,000 points within 2 mm of the surface, one thread),
+`mesh_closest_points_vs_trimesh` (its ratio to trimesh's closest point on the same points) and
+`plan_mesh_160k_s` (`cell plan`'s work in process: load and check the mesh, plan the tows, the quality; not
+the interpreter's start and imports). Each row also gives its CPU time: on a shared machine the wall time
+of single-threaded work can be several times its CPU time.
 """
 
 from __future__ import annotations
@@ -33,6 +39,8 @@ FACES = 160_000
 #: Goals (issue 14): closest points per second on one thread, and seconds for `cell plan`.
 GOAL_CLOSEST_PER_S = 500_000.0
 GOAL_PLAN_S = 2.0
+#: The issue's "50x today": the same points through trimesh.proximity.closest_point.
+GOAL_SPEEDUP = 50.0
 #: Query points of the closest-point row, and of its trimesh baseline (trimesh answers far fewer a second).
 QUERIES = 200_000
 BASELINE_QUERIES = 2_000
@@ -78,7 +86,7 @@ def _timed(fn: Callable[[], object], repeats: int) -> tuple[float, float, list[f
     return wall, statistics.median(cpu[1:]), samples
 
 
-def _closest_row(mandrel: MeshMandrel, repeats: int) -> Row:
+def _closest_rows(mandrel: MeshMandrel, repeats: int) -> list[Row]:
     mesh = mandrel.trimesh
     rng = np.random.default_rng(0)
     on, face = trimesh.sample.sample_surface(mesh, QUERIES, seed=1)
@@ -93,23 +101,33 @@ def _closest_row(mandrel: MeshMandrel, repeats: int) -> Row:
     trimesh.proximity.closest_point(mesh, p[:BASELINE_QUERIES])
     slow = time.perf_counter() - t0
     rate, baseline = QUERIES / wall, BASELINE_QUERIES / slow
-    return Row(
-        "mesh_closest_points_per_s",
-        rate,
-        "points/s",
-        goal=GOAL_CLOSEST_PER_S,
-        extra={
-            "faces": len(mesh.faces),
-            "queries": QUERIES,
-            "query_offset_mm": 1e3 * QUERY_OFFSET,
-            "points_per_cpu_s": QUERIES / cpu,
-            "on_surface_points_per_s": QUERIES / wall_on,
-            "on_surface_points_per_cpu_s": QUERIES / cpu_on,
-            "trimesh_points_per_s": baseline,
-            "ratio_to_trimesh": rate / baseline,
-            "samples_s": samples,
-        },
+    speedup = Row(
+        "mesh_closest_points_vs_trimesh",
+        rate / baseline,
+        "x",
+        goal=GOAL_SPEEDUP,
+        extra={"trimesh_points_per_s": baseline, "trimesh_queries": BASELINE_QUERIES},
     )
+    return [
+        Row(
+            "mesh_closest_points_per_s",
+            rate,
+            "points/s",
+            goal=GOAL_CLOSEST_PER_S,
+            extra={
+                "faces": len(mesh.faces),
+                "queries": QUERIES,
+                "query_offset_mm": 1e3 * QUERY_OFFSET,
+                "points_per_cpu_s": QUERIES / cpu,
+                "on_surface_points_per_s": QUERIES / wall_on,
+                "on_surface_points_per_cpu_s": QUERIES / cpu_on,
+                "trimesh_points_per_s": baseline,
+                "ratio_to_trimesh": rate / baseline,
+                "samples_s": samples,
+            },
+        ),
+        speedup,
+    ]
 
 
 def _plan_row(stl: Path, folder: Path, repeats: int) -> Row:
@@ -136,9 +154,10 @@ def _plan_row(stl: Path, folder: Path, repeats: int) -> Row:
 
 
 def rows(repeats: int) -> list[Row]:
-    """`mesh_closest_points_per_s` (goal 500,000/s, one thread) and `plan_mesh_160k_s` (goal 2 s)."""
+    """`mesh_closest_points_per_s` (goal 500,000/s, one thread), its ratio to trimesh on the same points
+    (`mesh_closest_points_vs_trimesh`, goal 50x) and `plan_mesh_160k_s` (goal 2 s)."""
     with tempfile.TemporaryDirectory(prefix="cell-bench-mesh-") as tmp:
         stl = Path(tmp) / "curved_panel_160k.stl"
         fine_panel().export(stl)
         mandrel = MeshMandrel(str(stl))
-        return [_closest_row(mandrel, repeats), _plan_row(stl, Path(tmp), repeats)]
+        return [*_closest_rows(mandrel, repeats), _plan_row(stl, Path(tmp), repeats)]
