@@ -1,0 +1,163 @@
+"""Mesh mandrel speed (issue 14, item 5): closest points per second and `cell plan` on a 160,000-face panel.
+
+The fine panel is the bundled curved panel's shape (`scenarios/meshes/make_curved_panel.py`: a 101.6 mm
+square block whose top is a 200 mm radius arc, 20 mm thick at the edges) meshed as two height-field grids
+with walls, about 0.5 mm facets, written into a temporary folder as a binary STL.
+
+Rows: `mesh_closest_points_per_s` (200,000 points within 2 mm of the surface, one thread),
+`mesh_closest_points_vs_trimesh` (its ratio to trimesh's closest point on the same points) and
+`plan_mesh_160k_s` (`cell plan`'s work in process: load and check the mesh, plan the tows, the quality; not
+the interpreter's start and imports). Each row also gives its CPU time: on a shared machine the wall time
+of single-threaded work can be several times its CPU time.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import statistics
+import tempfile
+import time
+import tomllib
+from collections.abc import Callable
+from functools import partial
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+import trimesh
+
+from cell.bench.core import Row, median_time
+from cell.layup import tows
+from cell.layup.paths import quality
+from cell.mandrels import MeshMandrel
+from cell.mandrels.meshing import height_field_solid
+from cell.resources import scenarios_path
+from cell.study import scenario
+
+#: Face count of the fine panel (the issue's 160,000-face panel).
+FACES = 160_000
+#: Goals (issue 14): closest points per second on one thread, and seconds for `cell plan`.
+GOAL_CLOSEST_PER_S = 500_000.0
+GOAL_PLAN_S = 2.0
+#: The issue's "50x today": the same points through trimesh.proximity.closest_point.
+GOAL_SPEEDUP = 50.0
+#: Query points of the closest-point row, and of its trimesh baseline (trimesh answers far fewer a second).
+QUERIES = 200_000
+BASELINE_QUERIES = 2_000
+#: Query points lie within this of the surface [m]: the planner's queries are on or near it.
+QUERY_OFFSET = 0.002
+
+
+def _generator() -> ModuleType:
+    """The bundled panel's generator script, loaded from the scenarios folder (its dimensions in mm)."""
+    path = scenarios_path() / "meshes" / "make_curved_panel.py"
+    spec = importlib.util.spec_from_file_location("make_curved_panel", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def fine_panel(faces: int = FACES) -> trimesh.Trimesh:
+    """The curved panel [mm] meshed with about ``faces`` triangles, near-square facets on top and bottom."""
+    g = _generator()
+    # Two grids of 2 (n - 1)^2 triangles and walls of 8 (n - 1): 4 m^2 + 8 m faces for m = n - 1.
+    n = max(3, int(round(np.sqrt(4.0 + faces) / 2.0)))
+    x = np.linspace(-g.SPAN / 2, g.SPAN / 2, n)
+    y = np.linspace(-g.LENGTH / 2, g.LENGTH / 2, n)
+    arc = g.EDGE + np.sqrt(g.RADIUS**2 - x**2) - np.sqrt(g.RADIUS**2 - (g.SPAN / 2) ** 2)
+    return height_field_solid(x, y, np.repeat(arc[:, None], n, axis=1), 0.0)
+
+
+def _timed(fn: Callable[[], object], repeats: int) -> tuple[float, float, list[float]]:
+    """Median wall and CPU time [s] of ``fn()`` (`median_time`), and the wall samples.
+
+    The CPU time tells a loaded machine from a slow query: on a shared machine the wall time can be
+    several times the CPU time of the same single-threaded work.
+    """
+    cpu: list[float] = []
+
+    def run() -> None:
+        c0 = time.process_time()
+        fn()
+        cpu.append(time.process_time() - c0)
+
+    wall, samples = median_time(run, repeats)
+    return wall, statistics.median(cpu[1:]), samples
+
+
+def _closest_rows(mandrel: MeshMandrel, repeats: int) -> list[Row]:
+    mesh = mandrel.trimesh
+    rng = np.random.default_rng(0)
+    on, face = trimesh.sample.sample_surface(mesh, QUERIES, seed=1)
+    on = np.asarray(on)
+    p = on + mesh.face_normals[face] * rng.uniform(-QUERY_OFFSET, QUERY_OFFSET, (QUERIES, 1))
+    index = mandrel.index
+    index.closest(p[:10])  # the tree is built once per mandrel, not per query batch
+    # igl's AABB query runs on the calling thread (one thread): its CPU time is its wall time, unloaded.
+    wall, cpu, samples = _timed(partial(index.closest, p), repeats)
+    wall_on, cpu_on, _ = _timed(partial(index.closest, on), repeats)
+    t0 = time.perf_counter()
+    trimesh.proximity.closest_point(mesh, p[:BASELINE_QUERIES])
+    slow = time.perf_counter() - t0
+    rate, baseline = QUERIES / wall, BASELINE_QUERIES / slow
+    speedup = Row(
+        "mesh_closest_points_vs_trimesh",
+        rate / baseline,
+        "x",
+        goal=GOAL_SPEEDUP,
+        extra={"trimesh_points_per_s": baseline, "trimesh_queries": BASELINE_QUERIES},
+    )
+    return [
+        Row(
+            "mesh_closest_points_per_s",
+            rate,
+            "points/s",
+            goal=GOAL_CLOSEST_PER_S,
+            extra={
+                "faces": len(mesh.faces),
+                "queries": QUERIES,
+                "query_offset_mm": 1e3 * QUERY_OFFSET,
+                "points_per_cpu_s": QUERIES / cpu,
+                "on_surface_points_per_s": QUERIES / wall_on,
+                "on_surface_points_per_cpu_s": QUERIES / cpu_on,
+                "trimesh_points_per_s": baseline,
+                "ratio_to_trimesh": rate / baseline,
+                "samples_s": samples,
+            },
+        ),
+        speedup,
+    ]
+
+
+def _plan_row(stl: Path, folder: Path, repeats: int) -> Row:
+    """`cell plan`'s work (load, tow-level plan, quality) on `scenarios/mesh.toml` with the fine panel."""
+    text = (scenarios_path() / "mesh.toml").read_text()
+    table = tomllib.loads(text)
+    old = table["mandrel"]["path"]
+    toml = folder / "mesh_160k.toml"
+    toml.write_text(text.replace(f'"{old}"', f'"{stl.as_posix()}"'))
+
+    def plan() -> None:
+        sc = scenario.load(toml, simulate=False)
+        quality(tows.plan(sc.mandrel, sc.layup), sc.mandrel)
+
+    wall, cpu, samples = _timed(plan, repeats)
+    return Row(
+        "plan_mesh_160k_s",
+        wall,
+        "s",
+        goal=GOAL_PLAN_S,
+        higher_is_better=False,
+        extra={"cpu_s": cpu, "samples_s": samples},
+    )
+
+
+def rows(repeats: int) -> list[Row]:
+    """`mesh_closest_points_per_s` (goal 500,000/s, one thread), its ratio to trimesh on the same points
+    (`mesh_closest_points_vs_trimesh`, goal 50x) and `plan_mesh_160k_s` (goal 2 s)."""
+    with tempfile.TemporaryDirectory(prefix="cell-bench-mesh-") as tmp:
+        stl = Path(tmp) / "curved_panel_160k.stl"
+        fine_panel().export(stl)
+        mandrel = MeshMandrel(str(stl))
+        return [*_closest_rows(mandrel, repeats), _plan_row(stl, Path(tmp), repeats)]
