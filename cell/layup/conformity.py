@@ -51,7 +51,10 @@ def edge_radii(mandrel: Mandrel, path: ToolPath) -> np.ndarray:
         idx = np.flatnonzero(path.ply == ply)
         o = offsets(path.tows, path.tow_width, rules[min(int(ply), len(rules) - 1)].active_tows)
         u = np.r_[o - 0.5 * path.tow_width, o[-1] + 0.5 * path.tow_width]
-        edges, _ = lateral_lines(mandrel, path.points[idx], path.frames[idx], u, step=0.5 * path.tow_width)
+        edges, reach = lateral_lines(mandrel, path.points[idx], path.frames[idx], u, step=0.5 * path.tow_width)
+        # An edge past the surface's edge is clamped onto it: that polyline follows the boundary, it is no
+        # tow edge to steer (the tow is cut there by its coverage rule, or hangs over the edge).
+        clamped = (u[None] < -reach[:, [0]] + 1e-12) | (u[None] > reach[:, [1]] - 1e-12)
         normals = mandrel.query(edges.reshape(-1, 3), signed=False, patches=patches).normal.reshape(edges.shape)
         kappa = np.zeros((len(idx), len(u)))
         course = path.course[idx]
@@ -66,6 +69,7 @@ def edge_radii(mandrel: Mandrel, path: ToolPath) -> np.ndarray:
                 e1 = path.e1[idx[c]] - np.einsum("ij,ij->i", path.e1[idx[c]], n)[:, None] * n
                 e1 /= np.maximum(np.linalg.norm(e1, axis=1, keepdims=True), 1e-300)
                 k = paths._geodesic_curvature(e, e1, np.cross(n, e1))  # noqa: SLF001
+                k = np.where(clamped[c[:-2], j] | clamped[c[1:-1], j] | clamped[c[2:], j], 0.0, k)
                 kappa[c, j] = np.r_[k[0], k, k[-1]]
         kappa = np.where(kappa < 1e-6, 0.0, kappa)  # below 1/(1000 km): a straight edge's round-off
         k_tow = np.maximum(kappa[:, :-1], kappa[:, 1:])

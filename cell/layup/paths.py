@@ -49,7 +49,7 @@ class Motion(IntEnum):
 #: Patterns the planner knows, and the mandrel kinds each applies to (the first listed is the default).
 PATTERNS: dict[str, tuple[str, ...]] = {
     "plane": ("parallel",),
-    "bowl": ("meridian", "hoop", "helical"),
+    "bowl": ("meridian", "hoop", "helical", "geodesic"),
     "y_shape": ("wrap", "top"),
     "mesh": ("parallel",),
 }
@@ -315,7 +315,7 @@ class Layup:
             "meridian") the angle of the course direction about the mandrel z from +x; the stage turns
             the mandrel by -angle. Circles and spirals are laid the same whatever the angle; the Y
             patterns ignore ``plies`` (their layers are A->B, B->C, C->A per cycle).
-        pattern: "parallel" (plate, mesh), "meridian" | "hoop" | "helical" (bowl), "wrap" | "top"
+        pattern: "parallel" (plate, mesh), "meridian" | "hoop" | "helical" | "geodesic" (bowl), "wrap" | "top"
             (Y-shape), or "auto" for the mandrel's first pattern in `PATTERNS`.
         point_spacing: Largest distance between neighbouring points along a course [m].
         min_steering_radius: Smallest allowed geodesic steering radius [m] (~1350 mm for 1/4 in tows).
@@ -676,6 +676,9 @@ class _Course:
     stage_angle: np.ndarray
     motion: int | np.ndarray
     nominal: np.ndarray
+    #: A course that converges on its neighbours (`_geodesic_dome`): (rank, left, right), the neighbours as
+    #: offsets from this course in laying order.
+    converge: tuple[int, int, int] | None = None
 
 
 def _resample(
@@ -886,6 +889,10 @@ def _bowl(bowl: Bowl, layup: Layup, pattern: str) -> list[tuple[int, _Course]]:
     i_flange = bowl.patch_names.index("flange")
     out: list[tuple[int, _Course]] = []
     for ply, angle in enumerate(layup.plies):
+        if pattern == "geodesic":
+            out += [(ply, c) for c in _parallel(bowl, layup, angle, (i_flange,))]
+            out += [(ply, c) for c in _geodesic_dome(bowl, layup, angle)]
+            continue
         if pattern == "meridian":
             out += [(ply, c) for c in _parallel(bowl, layup, angle, (i_flange,))]
         elif pattern == "hoop":
@@ -905,6 +912,81 @@ def _bowl(bowl: Bowl, layup: Layup, pattern: str) -> list[tuple[int, _Course]]:
                 out.append((ply, _circle_course(dome, theta, spacing, r * np.sin(theta))))
         else:
             out.append((ply, _spiral(dome, np.pi / 2 - w / (2 * r), w / (2 * r), -w / r, spacing)))
+    return out
+
+
+def meridian_width(radius: float, layup: Layup) -> float:
+    """Width [m] of the central tows a meridian (a great circle) of a sphere of ``radius`` lays.
+
+    Tow edges run parallel to the course: an edge at geodesic offset o from a great circle is a small
+    circle of geodesic radius R / tan(o / R), and the rigid roller line seated at the course centre stands
+    sqrt(R^2 + o^2) - R off the sphere at o. With ``layup.drop_tows`` the tow planner drops the tows whose
+    outer edge exceeds either limit (``min_steering_radius``, ``roller_compliance``), so the laid width is
+    that of the central fed tows within both; without it every fed tow is laid.
+
+    Returns:
+        The laid width [m]; 0 when not even the central tow passes.
+    """
+    active = layup.rules[0].active_tows if layup.rules and layup.rules[0].active_tows is not None else layup.tows
+    # The fed tows, centred on the course: the outer edge of tow j of a is at |j + 1/2 - a/2| w + w/2.
+    edge = (np.abs(np.arange(active) + 0.5 - 0.5 * active) + 0.5) * layup.tow_width
+    fed = np.ones(active, bool)
+    if layup.drop_tows:
+        steer = radius / np.tan(np.minimum(edge / radius, np.pi / 2 - 1e-12)) >= layup.min_steering_radius * (1 - 1e-12)
+        roller = np.sqrt(radius**2 + edge**2) - radius <= layup.roller_compliance * (1 + 1e-12)
+        fed &= steer & roller
+    return float(fed.sum() * layup.tow_width)
+
+
+def _rank(i: int, n: int) -> int:
+    """Convergence rank of course i of n around a dome: its 2-adic valuation (course 0: the highest)."""
+    if i == 0:
+        return CONVERGE_TOP
+    return (i & -i).bit_length() - 1
+
+
+#: Rank of the one dome course that is never cut (it runs over the pole).
+CONVERGE_TOP = 1_000_000
+
+
+def _geodesic_dome(bowl: Bowl, layup: Layup, angle: float) -> list[_Course]:
+    """The dome as meridian courses from the flange seam to the pole, petal-like (pattern "geodesic").
+
+    A meridian is a great circle, a geodesic: its centreline does not steer. The stage indexes the mandrel
+    by one course pitch between courses (each course laid at the stage's +x, Motion.ARM), the pitch the
+    laid width of a meridian (`meridian_width`), so n = ceil(2 pi R / width) courses abut at the seam.
+    Towards the pole neighbouring courses converge, their spacing R sin(theta) 2 pi / n at polar angle
+    theta: course i of rank v (the 2-adic valuation of i) is cut, by the tow planner
+    (`cell.layup.tows.convergence_cuts`), where it would overlap its two nearest courses of higher rank by
+    more than the ply's coverage rule; course 0 never is, and runs half its width on past the pole so that
+    its end covers the pole.
+    """
+    r, spacing = bowl.radius, layup.point_spacing
+    width = meridian_width(r, layup)
+    if width <= 0:
+        return []
+    n = max(1, int(np.ceil(2 * np.pi * r / width - 1e-9)))
+    ranks = [_rank(i, n) for i in range(n)]
+    centre = bowl.centre
+    # The seam is a concave corner (the flange meets the dome square): at the seam a tow's edges, offset
+    # along the surface, are nearer the flange than the sphere. The courses start where the sphere is the
+    # nearer by a factor of two, (W/2)^2 / R up the dome (0.05 mm for one 1/8 in tow at R = 50 mm).
+    start = np.pi / 2 - max(1e-5, (0.5 * width) ** 2 / r) / r
+    out = []
+    for i in range(n):
+        phi = angle + 2 * np.pi * i / n
+        end = -0.5 * width / r if i == 0 else 0.0
+        m = max(2, int(np.ceil((start - end) * r / spacing - 1e-9)))
+        theta = np.linspace(start, end, m + 1)
+        nrm = np.column_stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
+        pts = centre + r * nrm
+        tangent = np.column_stack([-np.cos(theta) * np.cos(phi), -np.cos(theta) * np.sin(phi), np.sin(theta)])
+        fr = _frames(pts, nrm, tangent)
+        # The nearest courses of higher rank on either side (course 0 closes the circle).
+        left = next((j for j in range(i - 1, -1, -1) if ranks[j] > ranks[i]), 0)
+        right = next((j for j in range(i + 1, n) if ranks[j] > ranks[i]), n)
+        converge = None if i == 0 else (ranks[i], left - i, (right % n) - i)
+        out.append(_Course(pts, fr, np.full(m + 1, -phi), Motion.ARM, fr[:, :, 0], converge))
     return out
 
 
@@ -1238,8 +1320,10 @@ def plan(mandrel: Mandrel, layup: Layup) -> ToolPath:
     Plate and mesh: parallel courses per ply, turned by the ply angle (a stage rotation for the runner).
     Bowl: per ply, the flange courses then the dome: "meridian" (the paper's: parallel flange courses,
     then dome circles at meridian points one course width apart, each a full stage turn), "hoop"
-    (concentric flange circles, then the same dome circles) or "helical" (a flange spiral, then a dome
-    spiral). Y-shape: "wrap", A->B, B->C, C->A without cutting, ``layup.cycles`` times, wound round the
+    (concentric flange circles, then the same dome circles), "helical" (a flange spiral, then a dome
+    spiral) or "geodesic" (parallel flange courses, then meridian courses from the seam to the pole that
+    the tow planner cuts where they converge: `_geodesic_dome`; ``notes["convergence"]`` lists them).
+    Y-shape: "wrap", A->B, B->C, C->A without cutting, ``layup.cycles`` times, wound round the
     branches; or "top", the same pairs along the tops of the branches and over the node, pressed from above
     (each tow laid in three courses, the roller lifting over the concave branch-node creases).
 
@@ -1275,6 +1359,12 @@ def plan(mandrel: Mandrel, layup: Layup) -> ToolPath:
 
 def _assemble(plies: list[tuple[int, _Course]], layup: Layup, ply_angles: tuple[float, ...], pattern: str) -> ToolPath:
     pts, fr, arc, course, ply, stage, motion, nominal = [], [], [], [], [], [], [], []
+    # Converging courses (the geodesic dome): [course, rank, left neighbour, right neighbour] (course ids).
+    converge = [
+        [cid, c.converge[0], cid + c.converge[1], cid + c.converge[2]]
+        for cid, (_, c) in enumerate(plies)
+        if c.converge is not None
+    ]
     for cid, (p, c) in enumerate(plies):
         m = len(c.points)
         pts.append(c.points)
@@ -1317,6 +1407,7 @@ def _assemble(plies: list[tuple[int, _Course]], layup: Layup, ply_angles: tuple[
         pattern=pattern,
         min_steering_radius=layup.min_steering_radius,
         rules=layup.rules if len(layup.rules) == len(ply_angles) else (layup.rules[0],) * len(ply_angles),
+        notes={"convergence": converge} if converge else {},
     )
 
 
@@ -1652,9 +1743,11 @@ __all__ = [
     "PlyQuality",
     "Quality",
     "ToolPath",
+    "CONVERGE_TOP",
     "Walk",
     "cutting_plane",
     "layup_from_table",
+    "meridian_width",
     "plan",
     "plane_cut",
     "quality",

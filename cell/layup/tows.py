@@ -22,6 +22,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import shapely
+from scipy.spatial import cKDTree
 
 from cell.layup import conformity, paths
 from cell.layup.paths import ToolPath
@@ -262,6 +263,185 @@ def _intervals(state: np.ndarray, arc: np.ndarray, refine: Callable[[int], float
     return out
 
 
+def convergence_cuts(mandrel: Mandrel, path: ToolPath, laid: np.ndarray) -> dict[int, np.ndarray]:
+    """Where each tow of a converging course is cut (the geodesic dome's petals), by course id.
+
+    The converging courses are listed in ``path.notes["convergence"]`` as [course, rank, left, right]
+    (`cell.layup.paths._geodesic_dome`). A tow of such a course is cut where the fraction of its width
+    that its two neighbours (courses of higher rank, as laid: their own cuts first, from the highest
+    rank down) leave free falls below the ply's coverage rule, the same rule as at a ply boundary: 0 %
+    cuts where the neighbours cover it whole (no gap), 100 % where they start to overlap it (no overlap),
+    50 % where they cover half its width. The free fraction is measured on the surface: the tow's width is
+    sampled along the surface across it, each sample's distance from a neighbour's course plane (the plane
+    of its nearest point's e1 and e2, exact for a great circle) compared with that of the neighbour's
+    outermost laid tow edges, linearly between samples. The cut is found by bisection on the course to
+    below 1e-12 m.
+
+    Args:
+        mandrel: The mandrel.
+        path: The course-level program.
+        laid: (M, T) the tows that may be laid at each point (fed, within the process limits).
+
+    Returns:
+        Course id -> (T,) arc length of each tow's cut [m] (inf: not cut, 0: not laid at all).
+    """
+    info = sorted(path.notes.get("convergence", []), key=lambda row: -row[1])
+    if not info:
+        return {}
+    w, tows = path.tow_width, path.tows
+    sels = {int(path.course[sel[0]]): sel for sel in path.courses()}
+    rules = path.rules or (PlyRules(),) * len(path.ply_angles)
+    cut: dict[int, np.ndarray] = {}
+
+    bands: dict[int, tuple[np.ndarray, ...]] = {}
+
+    def band(cid: int) -> tuple[np.ndarray, ...]:
+        if cid not in bands:  # asked for only once its own cuts are known (higher ranks come first)
+            bands[cid] = _band(cid)
+        return bands[cid]
+
+    def _band(cid: int) -> tuple[np.ndarray, ...]:
+        """A neighbour's laid band: its points, e1, e3, half segment lengths and the plane distances of
+        its outermost laid tow edges (NaN where nothing is laid)."""
+        sel = sels[cid]
+        rule = rules[min(int(path.ply[sel[0]]), len(rules) - 1)]
+        o = offsets(tows, w, rule.active_tows)
+        edges = np.r_[o - 0.5 * w, o + 0.5 * w]
+        lines, _ = lateral_lines(mandrel, path.points[sel], path.frames[sel], edges, step=0.5 * w)
+        d = np.einsum("nlj,nj->nl", lines - path.points[sel][:, None], path.e3[sel])
+        on = laid[sel] & (path.arc_length[sel][:, None] < cut.get(cid, np.full(tows, np.inf))[None])
+        lo = np.where(on, d[:, :tows], np.inf).min(axis=1)
+        hi = np.where(on, d[:, tows:], -np.inf).max(axis=1)
+        seg = np.linalg.norm(np.diff(path.points[sel], axis=0), axis=1)
+        half = 0.5 * np.maximum(np.r_[seg, 0.0], np.r_[0.0, seg]) + 1e-9
+        any_on = on.any(axis=1)
+        return path.points[sel], path.e1[sel], path.e3[sel], half, np.where(any_on, lo, np.nan), np.where(any_on, hi, np.nan)
+
+    # Courses of one rank depend only on courses of higher ranks: each rank is cut in one batch.
+    ranks = sorted({int(row[1]) for row in info}, reverse=True)
+    for rank in ranks:
+        group = [row for row in info if int(row[1]) == rank]
+        _cut_rank(mandrel, path, group, sels, rules, laid, band, cut)
+    return cut
+
+
+def _cut_rank(
+    mandrel: Mandrel,
+    path: ToolPath,
+    group: list,
+    sels: dict[int, np.ndarray],
+    rules: tuple[PlyRules, ...],
+    laid: np.ndarray,
+    band: Callable[[int], tuple[np.ndarray, ...]],
+    cut: dict[int, np.ndarray],
+) -> None:
+    """`convergence_cuts` for the courses of one rank, all at once (fills ``cut``)."""
+    w, tows = path.tow_width, path.tows
+    per = 8  # samples across a tow
+    frac_u = w * (np.arange(per + 1) / per - 0.5)
+    courses = []
+    for cid, _, left, right in group:
+        sel = sels[int(cid)]
+        rule = rules[min(int(path.ply[sel[0]]), len(rules) - 1)]
+        o = offsets(tows, w, rule.active_tows)
+        k = np.flatnonzero(laid[sel].any(axis=0))  # only tows that are laid somewhere need a cut
+        nbs = [band(int(j)) for j in {int(left), int(right)} if int(j) in sels and int(j) != int(cid)]
+        courses.append(
+            {
+                "cid": int(cid),
+                "sel": sel,
+                "theta": _threshold(rule.coverage_rule),
+                "k": k,
+                "u": (o[k][:, None] + frac_u[None]).ravel(),
+                "nbs": [(cKDTree(nb[0]), nb) for nb in nbs],
+            }
+        )
+
+    def free(c: dict, x: np.ndarray) -> np.ndarray:
+        """Free fraction (N, K) of the course's tows from their lateral samples x (N, K, per + 1, 3)."""
+        covered = []
+        for tree, (p, e1, e3, half, lo, hi) in c["nbs"]:
+            j = np.asarray(tree.query(x.reshape(-1, 3), k=1)[1]).reshape(x.shape[:-1])
+            r = x - p[j]
+            d = np.einsum("...j,...j->...", r, e3[j])
+            ok = (np.abs(np.einsum("...j,...j->...", r, e1[j])) <= half[j]) & np.isfinite(lo[j])
+            lo_j, hi_j = np.where(ok, lo[j], np.inf), np.where(ok, hi[j], -np.inf)
+            # Between two samples d is linear: the part of the step inside [lo, hi] (mean of the ends).
+            d0, d1 = d[..., :-1], d[..., 1:]
+            a, b = 0.5 * (lo_j[..., :-1] + lo_j[..., 1:]), 0.5 * (hi_j[..., :-1] + hi_j[..., 1:])
+            both = ok[..., :-1] & ok[..., 1:]
+            slope = np.where(np.abs(d1 - d0) > 1e-300, d1 - d0, 1e-300)
+            ta, tb = (a - d0) / slope, (b - d0) / slope
+            t0 = np.clip(np.minimum(ta, tb), 0.0, 1.0)
+            t1 = np.clip(np.maximum(ta, tb), 0.0, 1.0)
+            keep = both & (t1 > t0)
+            covered.append((np.where(keep, t0, 0.0), np.where(keep, t1, 0.0)))
+        if not covered:
+            return np.ones(x.shape[:2])
+        length = sum(t1 - t0 for t0, t1 in covered)
+        if len(covered) == 2:  # the two neighbours' parts of one step may overlap each other
+            (a0, a1), (b0, b1) = covered
+            length = length - np.maximum(0.0, np.minimum(a1, b1) - np.maximum(a0, b0))
+        return 1.0 - np.asarray(length).sum(axis=-1) / per
+
+    def evaluate(s: list[np.ndarray]) -> list[np.ndarray]:
+        """Free fractions (len(s_c), K_c) of every course's tows at its arc lengths s_c, in one walk."""
+        pts, frs, us = [], [], []
+        for c, sc in zip(courses, s, strict=True):
+            at = _at(mandrel, path, c["sel"], sc)
+            pts.append(at["points"])
+            frs.append(at["frames"])
+            us.append(c["u"])
+        width = max((len(u) for u in us), default=0)
+        if width == 0:
+            return [np.ones((len(sc), 0)) for sc in s]
+        # One lateral walk for all: courses with fewer tows repeat their last offset (ignored below).
+        u_all = np.concatenate([np.pad(u, (0, width - len(u)), mode="edge") if len(u) else np.zeros(width) for u in us])
+        rows = np.concatenate([np.full(len(p), i) for i, p in enumerate(pts)])
+        start = np.repeat(np.concatenate(pts), width, axis=0)
+        frames = np.repeat(np.concatenate(frs), width, axis=0)
+        offs = u_all.reshape(len(us), width)[rows].ravel()
+        x = _walk_each(mandrel, start, frames, offs, 0.5 * w).reshape(len(rows), width, 3)
+        out, at0 = [], 0
+        for c, p in zip(courses, pts, strict=True):
+            n, m = len(p), len(c["u"])
+            xc = x[at0 : at0 + n, :m].reshape(n, len(c["k"]), per + 1, 3)
+            out.append(free(c, xc) if m else np.ones((n, 0)))
+            at0 += n
+        return out
+
+    f_all = evaluate([path.arc_length[c["sel"]] for c in courses])
+    brackets = []
+    for c, f in zip(courses, f_all, strict=True):
+        arc = path.arc_length[c["sel"]]
+        bad = f < c["theta"]
+        first = np.where(bad.any(axis=0), bad.argmax(axis=0), -1)
+        s_cut = np.full(tows, np.inf)
+        s_cut[c["k"][first == 0]] = 0.0
+        j = np.flatnonzero(first > 0)
+        cut[c["cid"]] = s_cut
+        brackets.append((j, arc[first[j] - 1], arc[first[j]]))
+    for _ in range(32):  # 2^-32 of a point spacing: below 1e-12 m at 5 mm
+        mids = [0.5 * (lo + hi) for _, lo, hi in brackets]
+        # Each tow's own bracket, evaluated for all the course's tows: the diagonal is the tow's.
+        f_mid = evaluate(mids)
+        new = []
+        for c, (j, lo, hi), mid, f in zip(courses, brackets, mids, f_mid, strict=True):
+            inside = f[np.arange(len(j)), j] >= c["theta"] if len(j) else np.zeros(0, bool)
+            new.append((j, np.where(inside, mid, lo), np.where(inside, hi, mid)))
+        brackets = new
+    for c, (j, lo, hi) in zip(courses, brackets, strict=True):
+        cut[c["cid"]][c["k"][j]] = 0.5 * (lo + hi)
+
+
+def _walk_each(mandrel: Mandrel, start: np.ndarray, frames: np.ndarray, u: np.ndarray, step: float) -> np.ndarray:
+    """Points (N, 3) [m] offset by u (N,) [m] along the surface from start (N, 3) along e3 of frames (N, 3, 3)."""
+    if isinstance(mandrel, Plate):
+        return start + u[:, None] * frames[:, :, 2]
+    direction = np.where(u >= 0, 1.0, -1.0)[:, None] * frames[:, :, 2]
+    return paths.walk(mandrel, start, direction, np.abs(u), tuple(mandrel.layup_patches), step=step).end
+
+
 def plan(mandrel: Mandrel, layup: paths.Layup) -> ToolPath:
     """The layup program with every tow's laid intervals (`plan_tows` without its report)."""
     return plan_tows(mandrel, layup)[0]
@@ -298,6 +478,7 @@ def layout(
         roller_ok = conformity.tow_roller_gaps(mandrel, path) <= roller_compliance
     feasible = steering_ok & roller_ok
     rules = path.rules or (PlyRules(),) * len(path.ply_angles)
+    converge = convergence_cuts(mandrel, path, feasible & _fed_everywhere(path, rules))
     events: list[TowEvent] = []
     short: list[TowPiece] = []
     bridged: list[TowPiece] = []
@@ -329,8 +510,13 @@ def layout(
                     }
                 )
         frac = np.column_stack([_fraction(xy, u, reach, 2 * k, w, polygon) for k in range(tows)])
+        s_conv = converge.get(int(path.course[sel[0]]))
+        if s_conv is not None:
+            ok = ok & (arc[:, None] < s_conv[None])
         state = (frac >= theta) & ok & fed[None]
         cuts = _refine(xy, u, reach, arc, frac, state, ok, theta, w, polygon)
+        if s_conv is not None:
+            _convergence_events(cuts, arc, s_conv, decisions, int(path.course[sel[0]]), ply)
         per_tow: list[list[tuple[float, float]]] = []
         for k in range(tows):
             if not fed[k]:
@@ -394,6 +580,36 @@ def _at(mandrel: Mandrel, path: ToolPath, sel: np.ndarray, s: np.ndarray) -> dic
 
 #: The per-point fields of a `ToolPath` that `_assemble` rebuilds.
 _FIELDS = ("points", "frames", "stage_angle", "nominal", "motion", "arc_length", "course", "ply")
+
+
+def _fed_everywhere(path: ToolPath, rules: tuple[PlyRules, ...]) -> np.ndarray:
+    """(M, T) the tows each point's ply feeds."""
+    out = np.zeros((len(path.points), path.tows), bool)
+    for ply in np.unique(path.ply):
+        out[path.ply == ply] = active_mask(path.tows, rules[min(int(ply), len(rules) - 1)].active_tows)
+    return out
+
+
+def _convergence_events(
+    cuts: dict[tuple[int, int], float], arc: np.ndarray, s_cut: np.ndarray, decisions: list[dict], course: int, ply: int
+) -> None:
+    """Put each convergence cut at its exact arc length and record it as a planner decision."""
+    cut_tows = []
+    for k in np.flatnonzero(np.isfinite(s_cut)):
+        i = int(np.searchsorted(arc, s_cut[k], side="left")) - 1  # the segment the cut lies on
+        if 0 <= i < len(arc) - 1 and (i, int(k)) in cuts:
+            cuts[(i, int(k))] = float(s_cut[k])
+        cut_tows.append(int(k))
+    if cut_tows:
+        decisions.append(
+            {
+                "course": course,
+                "ply": ply,
+                "decision": "tows cut where the neighbouring courses converge (coverage rule)",
+                "tows": cut_tows,
+                "arc_mm": [1e3 * float(s_cut[k]) for k in cut_tows],
+            }
+        )
 
 
 def _assemble(mandrel: Mandrel, path: ToolPath, pieces: list[dict], events: list[TowEvent]) -> ToolPath:
@@ -485,6 +701,7 @@ __all__ = [
     "TowReport",
     "active_mask",
     "centrelines",
+    "convergence_cuts",
     "lateral_lines",
     "layout",
     "offsets",
