@@ -8,12 +8,12 @@ from pathlib import Path
 
 from cell.config import within
 from cell.errors import ConfigError
-from cell.layup.paths import Layup, Quality, ToolPath, quality
-from cell.layup.tows import plan
+from cell.layup.paths import Quality, ToolPath, quality
+from cell.layup.quality import TowQuality
 from cell.mandrels import Mandrel
 from cell.output import atomic_dir, check_out
 from cell.resources import find_scenario
-from cell.study import budget, scenario
+from cell.study import budget, pipeline, scenario
 
 #: Files `cell plan` writes into its output folder.
 OUTPUTS = ("path.csv", "path.npz", "quality.json")
@@ -35,8 +35,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_run)
 
 
-def load_plan_inputs(path: str | Path, sample_spacing: float | None = None) -> tuple[Mandrel, Layup]:
-    """Read a scenario file whole (`cell.study.scenario.load`) and return its mandrel and layup.
+def load_plan_inputs(path: str | Path, sample_spacing: float | None = None) -> scenario.Scenario:
+    """Read a scenario file whole (`cell.study.scenario.load`, not for simulation).
 
     Every table is validated, as for `cell run`: a typo anywhere is an error, not silently ignored. The
     planning work (with the quality's `sample_spacing` [m], if given) is checked against the budget.
@@ -49,7 +49,7 @@ def load_plan_inputs(path: str | Path, sample_spacing: float | None = None) -> t
     if sample_spacing is not None:
         est = budget.estimate(sc.mandrel, sc.layup, sample_spacing=sample_spacing)
         budget.check(est, sc.budget, str(path), simulate=False, sample_key="--sample-spacing-mm")
-    return sc.mandrel, sc.layup
+    return sc
 
 
 def write_outputs(out: Path, program: ToolPath, report: dict, inputs: tuple[Path, ...] = ()) -> None:
@@ -60,8 +60,9 @@ def write_outputs(out: Path, program: ToolPath, report: dict, inputs: tuple[Path
         (tmp / "quality.json").write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
 
 
-def report_of(scenario: Path, mandrel: Mandrel, program: ToolPath, q: Quality) -> dict:
-    """The ``quality.json`` content."""
+def report_of(scenario: Path, mandrel: Mandrel, program: ToolPath, q: Quality, tq: TowQuality) -> dict:
+    """The ``quality.json`` content: the course-level quality and the per-tow quality of `cell run`'s
+    ``summary.json`` (``tow_quality``, from `cell.study.pipeline.tow_quality_of`)."""
     return {
         "scenario": str(scenario),
         "mandrel": mandrel.kind,
@@ -71,6 +72,7 @@ def report_of(scenario: Path, mandrel: Mandrel, program: ToolPath, q: Quality) -
         "tows": program.tows,
         "digest": program.digest(),
         "quality": q.as_dict(),
+        "tow_quality": tq.as_dict(),
     }
 
 
@@ -79,17 +81,24 @@ def _run(args: argparse.Namespace) -> int:
     spacing = None if args.sample_spacing_mm is None else args.sample_spacing_mm * 1e-3
     if spacing is not None and not within(args.sample_spacing_mm, 0.1, 100.0):
         raise ConfigError(None, "--sample-spacing-mm", args.sample_spacing_mm, "a number in [0.1, 100]")
-    mandrel, layup = load_plan_inputs(path, spacing)
+    sc = load_plan_inputs(path, spacing)
+    mandrel = sc.mandrel
     inputs = (path, *mandrel.source_files())
     check_out(args.out, inputs)  # before planning
-    program = plan(mandrel, layup)
+    # The same tow planning, refusal (every tow dropped: exit 2) and tow quality as `cell run`.
+    program = pipeline.plan_path(sc)
     q = quality(program, mandrel, sample_spacing=spacing)
-    report = report_of(path, mandrel, program, q)
+    report = report_of(path, mandrel, program, q, pipeline.tow_quality_of(sc, program))
     write_outputs(args.out, program, report, inputs)
     if args.json:
         print(json.dumps({**report, "out": str(args.out)}, allow_nan=False))
         return 0
     d = q.as_dict()
+    t = report["tow_quality"]
+    print(
+        f"tows: coverage {t['coverage_pct']:.2f} %, widest gap {_fmt(t['max_gap_mm'], '.2f', '-')} mm, widest "
+        f"overlap {_fmt(t['max_overlap_mm'], '.2f', '-')} mm, {t['adds']} adds, {t['cuts']} cuts (quality.json)"
+    )
     print(
         f"{mandrel.kind} / {program.pattern}: {q.courses} courses, {q.points} points, "
         f"course width {program.course_width * 1e3:.2f} mm -> {args.out}"

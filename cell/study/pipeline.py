@@ -229,6 +229,17 @@ def cell_config(scenario: Scenario) -> CellConfig:
 def plan(scenario: Scenario, cell: Workcell | None = None) -> Planned:
     """Path, decomposition and timing of a scenario (no simulation)."""
     cell = cell or compile_cell(cell_config(scenario))
+    path = plan_path(scenario)
+    program = build(courses_of(path), cell.chain, scenario.decomposition, scenario.program)
+    return path, program, cell
+
+
+def plan_path(scenario: Scenario) -> paths.ToolPath:
+    """The tow-level program of a scenario (`cell run` and `cell plan`).
+
+    Raises:
+        ConfigError: The tow planner dropped every tow (exit 2: a refusal of the scenario).
+    """
     path = tows.plan(scenario.mandrel, scenario.layup)
     if len(path.points) == 0:
         # The tow planner dropped every tow of every course (steering or roller conformity): there is no
@@ -240,8 +251,12 @@ def plan(scenario: Scenario, cell: Workcell | None = None) -> Planned:
             "a layup that lays at least one tow (a larger mandrel radius, a smaller min_steering_radius_mm, "
             "or drop_tows = false to lay and report the violations)",
         )
-    program = build(courses_of(path), cell.chain, scenario.decomposition, scenario.program)
-    return path, program, cell
+    return path
+
+
+def tow_quality_of(scenario: Scenario, path: paths.ToolPath) -> TowQuality:
+    """The per-tow quality the process checks judge (`summary.json` and `cell plan`'s `quality.json`)."""
+    return tow_quality(scenario.mandrel, path, roller_compliance=scenario.layup.roller_compliance)
 
 
 def execute(
@@ -309,7 +324,7 @@ def summarize(
         )
     else:
         checks_ok = {}
-    tq = tow_quality(scenario.mandrel, path, roller_compliance=scenario.layup.roller_compliance)
+    tq = tow_quality_of(scenario, path)
     process, failed = process_checks(scenario, path, tq)
     # The paper's verdict (reach, roller normality and tracking, collisions, the machine's health) and the
     # full one, which adds the process: what an AFP engineer signs.
