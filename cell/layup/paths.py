@@ -890,7 +890,7 @@ def _bowl(bowl: Bowl, layup: Layup, pattern: str) -> list[tuple[int, _Course]]:
     out: list[tuple[int, _Course]] = []
     for ply, angle in enumerate(layup.plies):
         if pattern == "geodesic":
-            out += [(ply, c) for c in _parallel(bowl, layup, angle, (i_flange,))]
+            out += [(ply, c) for c in _radial_flange(bowl, layup, angle)]
             out += [(ply, c) for c in _geodesic_dome(bowl, layup, angle)]
             continue
         if pattern == "meridian":
@@ -987,6 +987,40 @@ def _geodesic_dome(bowl: Bowl, layup: Layup, angle: float) -> list[_Course]:
         right = next((j for j in range(i + 1, n) if ranks[j] > ranks[i]), n)
         converge = None if i == 0 else (ranks[i], left - i, (right % n) - i)
         out.append(_Course(pts, fr, np.full(m + 1, -phi), Motion.ARM, fr[:, :, 0], converge))
+    return out
+
+
+def _radial_flange(bowl: Bowl, layup: Layup, angle: float) -> list[_Course]:
+    """The flange as radial courses from the rim to the seam, the dome's meridians continued (pattern
+    "geodesic").
+
+    A radius of the flat flange is a geodesic, laid at the stage's +x (Motion.ARM) like the dome's
+    meridians; n = ceil(2 pi R / W) of them abut at the seam. Outwards they diverge, R_o / R times as far apart at the
+    rim as at the seam, so 2^L - 1 more lie between each two of them (2^L >= R_o / R), from the rim
+    inwards: the tow planner cuts each where its neighbours of higher rank converge on it, as on the dome
+    (`cell.layup.tows.convergence_cuts`). Each course is one course width wide (every fed tow: a flat
+    radius does not steer, nor does the roller stand off it).
+    """
+    w, spacing = layup.course_width, layup.point_spacing
+    n = max(1, int(np.ceil(2 * np.pi * bowl.radius / w - 1e-9)))  # abutting at the seam
+    levels = max(0, int(np.ceil(np.log2(bowl.outer_radius / bowl.radius) - 1e-9)))
+    m = n * 2**levels
+    top = bowl.thickness
+    length = bowl.flange_width
+    k_pts = max(2, int(np.ceil(length / spacing - 1e-9)))
+    rho = np.linspace(bowl.outer_radius, bowl.radius, k_pts + 1)
+    out = []
+    for k in range(m):
+        phi = angle + 2 * np.pi * k / m
+        c, si = np.cos(phi), np.sin(phi)
+        pts = np.column_stack([rho * c, rho * si, np.full_like(rho, top)])
+        nrm = np.tile([0.0, 0.0, 1.0], (len(rho), 1))
+        fr = _frames(pts, nrm, np.tile([-c, -si, 0.0], (len(rho), 1)))
+        v = (k & -k).bit_length() - 1 if k else levels
+        converge = None
+        if v < levels:  # a course between two of higher rank, 2^v positions away on either side
+            converge = (v, -(2**v), (k + 2**v) % m - k)
+        out.append(_Course(pts, fr, np.full(len(rho), -phi), Motion.ARM, fr[:, :, 0], converge))
     return out
 
 
@@ -1321,8 +1355,9 @@ def plan(mandrel: Mandrel, layup: Layup) -> ToolPath:
     Bowl: per ply, the flange courses then the dome: "meridian" (the paper's: parallel flange courses,
     then dome circles at meridian points one course width apart, each a full stage turn), "hoop"
     (concentric flange circles, then the same dome circles), "helical" (a flange spiral, then a dome
-    spiral) or "geodesic" (parallel flange courses, then meridian courses from the seam to the pole that
-    the tow planner cuts where they converge: `_geodesic_dome`; ``notes["convergence"]`` lists them).
+    spiral) or "geodesic" (radial flange courses, then meridian courses from the seam to the pole, both
+    cut by the tow planner where they converge: `_radial_flange`, `_geodesic_dome`;
+    ``notes["convergence"]`` lists them).
     Y-shape: "wrap", A->B, B->C, C->A without cutting, ``layup.cycles`` times, wound round the
     branches; or "top", the same pairs along the tops of the branches and over the node, pressed from above
     (each tow laid in three courses, the roller lifting over the concave branch-node creases).
