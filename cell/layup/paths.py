@@ -332,6 +332,9 @@ class Layup:
         drop_tows: The tow planner drops a tow where its inner edge steers tighter than
             ``min_steering_radius`` or the roller stands off it by more than ``roller_compliance``; False
             lays it anyway (the violation then shows in the verdict).
+        work_azimuth: Stage azimuth at which the "geodesic" pattern's courses are laid [rad] (0: the
+            stage's +x): the stage turns course i at mandrel azimuth phi_i there (stage angle
+            work_azimuth - phi_i), so it chooses where the arm works on the dome.
     """
 
     tow_width: float = 6.35e-3
@@ -347,6 +350,7 @@ class Layup:
     rules: tuple[PlyRules, ...] = ()
     roller_compliance: float = 1e-3
     drop_tows: bool = True
+    work_azimuth: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.rules:
@@ -395,6 +399,7 @@ LAYUP_KEYS: dict[str, tuple[str, float, str]] = {
     "max_tilt_deg": ("max_tilt", float(np.pi / 180), "number"),
     "roller_compliance_mm": ("roller_compliance", 1e-3, "number"),
     "drop_tows": ("drop_tows", 1, "boolean"),
+    "work_azimuth_deg": ("work_azimuth", float(np.pi / 180), "number"),
 }
 
 
@@ -409,6 +414,7 @@ LAYUP_BOUNDS: dict[str, tuple[float, float, str]] = {
     "step_mm": (0.5, 100.0, "the offset march needs no finer step than the head's accuracy"),
     "max_tilt_deg": (1.0, 180.0, "an angle from the +z axis"),
     "roller_compliance_mm": (0.01, 20.0, "a roller closes at least a hundredth and at most 20 mm of gap"),
+    "work_azimuth_deg": (-360.0, 360.0, "an angle of at most one turn"),
 }
 #: Most plies one scenario lays.
 MAX_PLIES = 100
@@ -954,7 +960,8 @@ def _geodesic_dome(bowl: Bowl, layup: Layup, angle: float) -> list[_Course]:
 
     A meridian is a great circle, a geodesic: its centreline does not steer. The stage indexes the mandrel
     by one course pitch between courses (each course laid at the stage's +x, Motion.ARM), the pitch the
-    laid width of a meridian (`meridian_width`), so n = ceil(2 pi R / width) courses abut at the seam.
+    laid width of a meridian (`meridian_width`), so n = ceil(2 pi R / width) courses abut at the seam;
+    each is laid at the stage azimuth ``layup.work_azimuth``.
     Towards the pole neighbouring courses converge, their spacing R sin(theta) 2 pi / n at polar angle
     theta: course i of rank v (the 2-adic valuation of i) is cut, by the tow planner
     (`cell.layup.tows.convergence_cuts`), where it would overlap its two nearest courses of higher rank by
@@ -986,7 +993,7 @@ def _geodesic_dome(bowl: Bowl, layup: Layup, angle: float) -> list[_Course]:
         left = next((j for j in range(i - 1, -1, -1) if ranks[j] > ranks[i]), 0)
         right = next((j for j in range(i + 1, n) if ranks[j] > ranks[i]), n)
         converge = None if i == 0 else (ranks[i], left - i, (right % n) - i)
-        out.append(_Course(pts, fr, np.full(m + 1, -phi), Motion.ARM, fr[:, :, 0], converge))
+        out.append(_Course(pts, fr, np.full(m + 1, layup.work_azimuth - phi), Motion.ARM, fr[:, :, 0], converge))
     return out
 
 
@@ -1020,7 +1027,7 @@ def _radial_flange(bowl: Bowl, layup: Layup, angle: float) -> list[_Course]:
         converge = None
         if v < levels:  # a course between two of higher rank, 2^v positions away on either side
             converge = (v, -(2**v), (k + 2**v) % m - k)
-        out.append(_Course(pts, fr, np.full(len(rho), -phi), Motion.ARM, fr[:, :, 0], converge))
+        out.append(_Course(pts, fr, np.full(len(rho), layup.work_azimuth - phi), Motion.ARM, fr[:, :, 0], converge))
     return out
 
 

@@ -315,7 +315,14 @@ def convergence_cuts(mandrel: Mandrel, path: ToolPath, laid: np.ndarray) -> dict
         seg = np.linalg.norm(np.diff(path.points[sel], axis=0), axis=1)
         half = 0.5 * np.maximum(np.r_[seg, 0.0], np.r_[0.0, seg]) + 1e-9
         any_on = on.any(axis=1)
-        return path.points[sel], path.e1[sel], path.e3[sel], half, np.where(any_on, lo, np.nan), np.where(any_on, hi, np.nan)
+        return (
+            path.points[sel],
+            path.e1[sel],
+            path.e3[sel],
+            half,
+            np.where(any_on, lo, np.nan),
+            np.where(any_on, hi, np.nan),
+        )
 
     # Courses of one rank depend only on courses of higher ranks: each rank is cut in one batch.
     ranks = sorted({int(row[1]) for row in info}, reverse=True)
@@ -323,6 +330,19 @@ def convergence_cuts(mandrel: Mandrel, path: ToolPath, laid: np.ndarray) -> dict
         group = [row for row in info if int(row[1]) == rank]
         _cut_rank(mandrel, path, group, sels, rules, laid, band, cut)
     return cut
+
+
+@dataclass(frozen=True, eq=False)
+class _Converging:
+    """One converging course of `_cut_rank`: its id, points, coverage threshold, the tows that may be
+    laid, their lateral sample offsets [m] and its neighbours' bands (KD tree of points, `band` tuple)."""
+
+    cid: int
+    sel: np.ndarray
+    theta: float
+    k: np.ndarray
+    u: np.ndarray
+    nbs: list
 
 
 def _cut_rank(
@@ -339,7 +359,7 @@ def _cut_rank(
     w, tows = path.tow_width, path.tows
     per = 8  # samples across a tow
     frac_u = w * (np.arange(per + 1) / per - 0.5)
-    courses = []
+    courses: list[_Converging] = []
     for cid, _, left, right in group:
         sel = sels[int(cid)]
         rule = rules[min(int(path.ply[sel[0]]), len(rules) - 1)]
@@ -347,20 +367,20 @@ def _cut_rank(
         k = np.flatnonzero(laid[sel].any(axis=0))  # only tows that are laid somewhere need a cut
         nbs = [band(int(j)) for j in {int(left), int(right)} if int(j) in sels and int(j) != int(cid)]
         courses.append(
-            {
-                "cid": int(cid),
-                "sel": sel,
-                "theta": _threshold(rule.coverage_rule),
-                "k": k,
-                "u": (o[k][:, None] + frac_u[None]).ravel(),
-                "nbs": [(cKDTree(nb[0]), nb) for nb in nbs],
-            }
+            _Converging(
+                int(cid),
+                sel,
+                _threshold(rule.coverage_rule),
+                k,
+                (o[k][:, None] + frac_u[None]).ravel(),
+                [(cKDTree(nb[0]), nb) for nb in nbs],
+            )
         )
 
-    def free(c: dict, x: np.ndarray) -> np.ndarray:
+    def free(c: _Converging, x: np.ndarray) -> np.ndarray:
         """Free fraction (N, K) of the course's tows from their lateral samples x (N, K, per + 1, 3)."""
         covered = []
-        for tree, (p, e1, e3, half, lo, hi) in c["nbs"]:
+        for tree, (p, e1, e3, half, lo, hi) in c.nbs:
             j = np.asarray(tree.query(x.reshape(-1, 3), k=1)[1]).reshape(x.shape[:-1])
             r = x - p[j]
             d = np.einsum("...j,...j->...", r, e3[j])
@@ -388,10 +408,10 @@ def _cut_rank(
         """Free fractions (len(s_c), K_c) of every course's tows at its arc lengths s_c, in one walk."""
         pts, frs, us = [], [], []
         for c, sc in zip(courses, s, strict=True):
-            at = _at(mandrel, path, c["sel"], sc)
+            at = _at(mandrel, path, c.sel, sc)
             pts.append(at["points"])
             frs.append(at["frames"])
-            us.append(c["u"])
+            us.append(c.u)
         width = max((len(u) for u in us), default=0)
         if width == 0:
             return [np.ones((len(sc), 0)) for sc in s]
@@ -404,22 +424,22 @@ def _cut_rank(
         x = _walk_each(mandrel, start, frames, offs, 0.5 * w).reshape(len(rows), width, 3)
         out, at0 = [], 0
         for c, p in zip(courses, pts, strict=True):
-            n, m = len(p), len(c["u"])
-            xc = x[at0 : at0 + n, :m].reshape(n, len(c["k"]), per + 1, 3)
+            n, m = len(p), len(c.u)
+            xc = x[at0 : at0 + n, :m].reshape(n, len(c.k), per + 1, 3)
             out.append(free(c, xc) if m else np.ones((n, 0)))
             at0 += n
         return out
 
-    f_all = evaluate([path.arc_length[c["sel"]] for c in courses])
+    f_all = evaluate([path.arc_length[c.sel] for c in courses])
     brackets = []
     for c, f in zip(courses, f_all, strict=True):
-        arc = path.arc_length[c["sel"]]
-        bad = f < c["theta"]
+        arc = path.arc_length[c.sel]
+        bad = f < c.theta
         first = np.where(bad.any(axis=0), bad.argmax(axis=0), -1)
         s_cut = np.full(tows, np.inf)
-        s_cut[c["k"][first == 0]] = 0.0
+        s_cut[c.k[first == 0]] = 0.0
         j = np.flatnonzero(first > 0)
-        cut[c["cid"]] = s_cut
+        cut[c.cid] = s_cut
         brackets.append((j, arc[first[j] - 1], arc[first[j]]))
     for _ in range(32):  # 2^-32 of a point spacing: below 1e-12 m at 5 mm
         mids = [0.5 * (lo + hi) for _, lo, hi in brackets]
@@ -427,11 +447,11 @@ def _cut_rank(
         f_mid = evaluate(mids)
         new = []
         for c, (j, lo, hi), mid, f in zip(courses, brackets, mids, f_mid, strict=True):
-            inside = f[np.arange(len(j)), j] >= c["theta"] if len(j) else np.zeros(0, bool)
+            inside = f[np.arange(len(j)), j] >= c.theta if len(j) else np.zeros(0, bool)
             new.append((j, np.where(inside, mid, lo), np.where(inside, hi, mid)))
         brackets = new
     for c, (j, lo, hi) in zip(courses, brackets, strict=True):
-        cut[c["cid"]][c["k"][j]] = 0.5 * (lo + hi)
+        cut[c.cid][c.k[j]] = 0.5 * (lo + hi)
 
 
 def _walk_each(mandrel: Mandrel, start: np.ndarray, frames: np.ndarray, u: np.ndarray, step: float) -> np.ndarray:

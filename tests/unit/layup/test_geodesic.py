@@ -22,10 +22,8 @@ def program() -> paths.ToolPath:
 
 
 def _dome_courses(path: paths.ToolPath) -> list[np.ndarray]:
-    conv = {row[0] for row in path.notes["convergence"]}
-    sels = list(path.courses())
-    first = min(conv) - 1  # course 0 of the dome, the one that runs over the pole
-    return [s for s in sels if int(path.course[s[0]]) >= first]
+    """The dome's courses (after the flange's radial ones, which lie in the flange's plane)."""
+    return [s for s in path.courses() if path.points[s, 2].max() > BOWL.thickness + 1e-6]
 
 
 def test_meridian_centrelines_are_great_circles_so_geodesics(program):
