@@ -34,15 +34,17 @@ def test_a_convergence_cut_sits_where_the_azimuth_spacing_leaves_the_rule_free(p
     r = sc.mandrel.radius
     rule = sc.layup.rules[0].coverage_rule
     w = sc.layup.tow_width  # one tow per dome course (the outer two are dropped for steering)
-    rows = {row[0]: row for row in course_level.notes["convergence"]}
-    n = len(rows) + 1
+    sels = {int(course_level.course[s[0]]): s for s in course_level.courses()}
+    dome = {c for c, s in sels.items() if course_level.points[s, 2].max() > sc.mandrel.thickness + 1e-6}
+    rows = {row[0]: row for row in course_level.notes["convergence"] if row[0] in dome}
+    n = len(dome)  # the converging ones and course 0, which runs over the pole
+    assert len(rows) == n - 1
     pitch = 2 * np.pi / n
     cuts = {
         d["course"]: d["arc_mm"][0] * 1e-3
         for d in report.decisions
         if d["decision"].startswith("tows cut where the neighbouring courses converge")
     }
-    sels = {int(course_level.course[s[0]]): s for s in course_level.courses()}
     checked = 0
     for cid, (_, rank, left, right) in rows.items():
         if rank != 0 or cid not in cuts:
