@@ -29,6 +29,18 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="first move the arm to the distance where `still` reaches the paper's 62 mm",
     )
+    p.add_argument(
+        "--process-scenario",
+        default="bowl_geodesic",
+        help="bowl scenario whose layup the full process rules lead to (a file or a bundled name; default: "
+        "the bundled geodesic bowl), for the second answer per mode",
+    )
+    p.add_argument(
+        "--process-tries",
+        type=int,
+        default=3,
+        help="radii the process search tries per mode, from its R_max down by 10 mm (default 3; 0: skip it)",
+    )
     p.add_argument("--out", type=Path, help="folder for bowl_radius.json and bowl_radius.png")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_run)
@@ -42,6 +54,14 @@ def _run(args: argparse.Namespace) -> int:
     if getattr(sc.mandrel, "radius", None) is None:
         raise ConfigError(str(path), "mandrel.kind", type(sc.mandrel).__name__, '"bowl"')
 
+    if not 0 <= args.process_tries <= 20:
+        raise ConfigError(None, "--process-tries", args.process_tries, "an integer in [0, 20]")
+    process = None
+    if args.process_tries > 0:
+        process_path = find_scenario(args.process_scenario)
+        process = scenario.load(process_path)
+        if getattr(process.mandrel, "radius", None) is None:
+            raise ConfigError(str(process_path), "mandrel.kind", type(process.mandrel).__name__, '"bowl"')
     res = args.resolution_mm * 1e-3
     if args.paper_layout:
         # The distance bisection takes as many steps as it needs: a counter, not a bar.
@@ -52,7 +72,9 @@ def _run(args: argparse.Namespace) -> int:
     else:
         modes = [Mode(m) for m in args.modes]
         with step_bar("bowl radius", total=len(modes)) as note:
-            report = bowl_radius.bowl_radius(sc, modes, resolution=res, progress=note)
+            report = bowl_radius.bowl_radius(
+                sc, modes, resolution=res, progress=note, process=process, process_tries=args.process_tries
+            )
         out = report.as_dict()
     if args.out is not None:
         with atomic_dir(args.out, command="cell bowl-radius") as tmp:
@@ -75,6 +97,13 @@ def table(out: dict) -> str:
         ref_txt = "-" if paper[mode] is None else f"{paper[mode]:g}"
         radius, reason = out[f"{mode}_mm"], out[f"{mode}_next_fails"]
         lines.append(f"{mode:12s} {radius:11.0f} {ratio_txt:>7s} {ref_txt:>11s}  {reason}")
+        if f"{mode}_process_fails" in out:
+            p = out[f"{mode}_process_mm"]
+            tried = ", ".join(f"{r:g}" for r in out[f"{mode}_process_tried_mm"])
+            lines.append(
+                f"{'':12s} {'none' if p is None else f'{p:.0f}':>11s}  under the full process rules "
+                f"({out[f'{mode}_process_pattern']}; tried {tried} mm): {out[f'{mode}_process_fails'] or '-'}"
+            )
     lines.append(
         f"resolution {out['resolution_mm']:g} mm; arm base at {out['arm_base_mm']} mm; "
         f"searched in {out['wall_time_s']:.1f} s"

@@ -41,20 +41,39 @@ class Verdict:
 
 
 @dataclass(frozen=True)
+class ProcessResult:
+    """R_max under the full process rules for one mode: the machine's static checks and every process check.
+
+    Attributes:
+        pattern: The course pattern the process rules lead to (the process scenario's).
+        radius: Largest radius tried that passes [m]; 0 when none does.
+        reason: Why the radius above it (or, with none passing, the largest tried) fails.
+        verdicts: Every radius tried, largest first.
+    """
+
+    pattern: str
+    radius: float
+    reason: str
+    verdicts: tuple[Verdict, ...]
+
+
+@dataclass(frozen=True)
 class ModeResult:
     """The search's answer for one mode.
 
     Attributes:
         mode: The platform mode.
-        radius: Largest reachable radius [m] (0 when even the smallest fails).
+        radius: Largest reachable radius [m] (0 when even the smallest fails), the paper's definition.
         next_reason: Why radius + resolution fails.
         verdicts: Every radius tried.
+        process: R_max under the process rules (None: not searched).
     """
 
     mode: Mode
     radius: float
     next_reason: str
     verdicts: tuple[Verdict, ...]
+    process: ProcessResult | None = None
 
 
 def _bowl(sc: scenario.Scenario) -> Bowl:
@@ -93,6 +112,69 @@ def _check(sc: scenario.Scenario, planned: pipeline.Planned, collision_stride: i
         i, a, b, _ = hits[0]
         return Verdict(radius, False, f"collision {a} / {b} at t = {program.t[i]:.2f} s")
     return Verdict(radius, True, "")
+
+
+def process_feasible(sc: scenario.Scenario, collision_stride: int = 4) -> Verdict:
+    """`feasible` and every process check of `cell run` (coverage, gaps, overlaps, steering, roller
+    conformity, cut lengths) on the same tow-level program, without simulating it."""
+    radius = float(_bowl(sc).radius)
+    try:
+        planned = pipeline.plan(sc)
+    except ConfigError as exc:  # every tow dropped: nothing to lay
+        return Verdict(radius, False, f"no tow laid ({exc.value})")
+    machine = _check(sc, planned, collision_stride)
+    path = planned[0]
+    _, failed = pipeline.process_checks(sc, path, pipeline.tow_quality_of(sc, path))
+    reasons = [] if machine.reachable else [machine.reason]
+    reasons += [f"{f['check']} {_fmt(f['value'])} ({f['limit']})" for f in failed]
+    return Verdict(radius, not reasons, "; ".join(reasons))
+
+
+def _fmt(v: object) -> str:
+    return "-" if not isinstance(v, int | float) else f"{v:.3g}"
+
+
+def process_search(
+    sc: scenario.Scenario,
+    mode: Mode,
+    start: float,
+    *,
+    step: float = 0.01,
+    tries: int = 3,
+    resolution: float = 1e-3,
+    layout: Layout | None = None,
+) -> ProcessResult:
+    """R_max under the process rules: from ``start`` [m] (the mode's R_max by the paper's definition: a
+    bowl the machine cannot reach fails these rules too) down by ``step`` at most ``tries`` times, then, once
+    one passes, bisected up to ``resolution`` towards the one above it. Each try plans the tow-level
+    program and judges it in full (`process_feasible`), which costs a tow plan per radius."""
+    verdicts: list[Verdict] = []
+
+    def test(r: float) -> Verdict:
+        v = process_feasible(with_radius(sc, round(r / resolution) * resolution, mode, layout))
+        verdicts.append(v)
+        return v
+
+    above: Verdict | None = None
+    for k in range(tries):
+        r = start - k * step
+        if r < 0.03 - 1e-12:
+            break
+        v = test(r)
+        if v.reachable:
+            lo_n, hi_n = round(r / resolution), round((r + step) / resolution)
+            while above is not None and hi_n - lo_n > 1:
+                mid = (lo_n + hi_n) // 2
+                vm = test(mid * resolution)
+                if vm.reachable:
+                    lo_n = mid
+                else:
+                    hi_n, above = mid, vm
+            reason = "" if above is None else above.reason
+            return ProcessResult(sc.layup.pattern, lo_n * resolution, reason, tuple(verdicts))
+        above = v
+    first = verdicts[0].reason if verdicts else "no radius tried"
+    return ProcessResult(sc.layup.pattern, 0.0, first, tuple(verdicts))
 
 
 def search(
@@ -172,6 +254,13 @@ class Report:
             if mode in by:
                 out[f"{mode.value}_mm"] = round(by[mode].radius * 1e3, 6)
                 out[f"{mode.value}_next_fails"] = by[mode].next_reason
+                process = by[mode].process
+                if process is not None:
+                    # The second answer: every process check too, with the pattern those rules lead to.
+                    out[f"{mode.value}_process_mm"] = round(process.radius * 1e3, 6) if process.radius > 0 else None
+                    out[f"{mode.value}_process_pattern"] = process.pattern
+                    out[f"{mode.value}_process_fails"] = process.reason
+                    out[f"{mode.value}_process_tried_mm"] = [round(v.radius * 1e3, 6) for v in process.verdicts]
         out["resolution_mm"] = self.resolution * 1e3
         still = by.get(Mode.STILL)
         for mode, key in ((Mode.PAPER, "paper_ratio"), (Mode.OPTIMIZED, "optimized_ratio")):
@@ -226,10 +315,14 @@ def bowl_radius(
     layout: Layout | None = None,
     progress: Callable[[str], None] | None = None,
     confirm: bool = True,
+    process: scenario.Scenario | None = None,
+    process_tries: int = 3,
 ) -> Report:
     """The largest reachable bowl radius in each mode.
 
     With `confirm`, each mode's answer is then simulated in full and stepped down until the run is valid.
+    With a `process` scenario (its layup: the pattern the process rules lead to), each mode also gets R_max
+    under the full process rules (`process_search`, from that mode's answer down, `process_tries` radii).
     Each mode's search starts from the previous mode's answer when that radius is reachable in it too (a
     moving platform can always hold still, so it loses nothing): it saves the coarse steps below it.
     """
@@ -244,6 +337,13 @@ def bowl_radius(
             result = search(sc, mode, resolution=resolution, layout=layout)
         if confirm:
             result = _confirm(sc, result, resolution, layout)
+        if process is not None and result.radius > 0:
+            if progress:
+                progress(f"{mode.value}, process rules")
+            found = process_search(
+                process, mode, result.radius, tries=process_tries, resolution=resolution, layout=layout
+            )
+            result = dataclasses.replace(result, process=found)
         results.append(result)
     return Report(tuple(results), resolution, time.perf_counter() - t0, layout or sc.layout)
 
@@ -300,15 +400,24 @@ def plot(result: dict, path: str | Path) -> None:
     ours = [result[f"{m}_mm"] for m in modes]
     ref = result["paper_reference"]
     theirs = [{"still": ref["still_mm"], "paper": ref["paper_mm"]}.get(m, np.nan) for m in modes]
+    process = [result.get(f"{m}_process_mm") for m in modes]
+    has_process = any(f"{m}_process_fails" in result for m in modes)
     x = np.arange(len(modes))
     fig = figure(6.0, 4.0, dpi=100)
     ax = fig.add_subplot()
-    ax.bar(x - 0.2, ours, 0.4, label="this cell (MuJoCo)", color="#d9822b")
-    ax.bar(x + 0.2, theirs, 0.4, label="paper (SimMechanics)", color="#5b7ea4")
+    bw = 0.27 if has_process else 0.4
+    offs = (-bw, 0.0, bw) if has_process else (-0.2, 0.2)
+    ax.bar(x + offs[0], ours, bw, label="this cell, paper's rules (reach, normality, collisions)", color="#d9822b")
     for xi, v in zip(x, ours, strict=True):
-        ax.text(xi - 0.2, v + 1, f"{v:.0f}", ha="center")
+        ax.text(xi + offs[0], v + 1, f"{v:.0f}", ha="center")
+    if has_process:
+        heights = [0.0 if v is None else v for v in process]
+        ax.bar(x + offs[1], heights, bw, label="this cell, full process rules", color="#6a9f58")
+        for xi, v in zip(x, process, strict=True):
+            ax.text(xi + offs[1], (v or 0.0) + 1, "none" if v is None else f"{v:.0f}", ha="center")
+    ax.bar(x + offs[-1], theirs, bw, label="paper (SimMechanics)", color="#5b7ea4")
     ax.set_xticks(x, modes)
     ax.set_ylabel("largest reachable bowl radius R [mm]")
     ax.set_title(f"Reachable bowl radius by platform mode (resolution {result['resolution_mm']:g} mm)")
-    ax.legend(loc="upper left")
+    ax.legend(loc="upper left", fontsize=7)
     save_png(fig, path)
