@@ -1014,9 +1014,9 @@ def _radial_flange(bowl: Bowl, layup: Layup, angle: float) -> list[_Course]:
     m = n * 2**levels
     top = bowl.thickness
     k_pts = max(2, int(np.ceil(bowl.flange_width / spacing - 1e-9)))
-    # They end short of the seam as the dome's courses start above it (`_geodesic_dome`): on the seam the
-    # surface's normal is the dome's, square to the flange.
-    rho = np.linspace(bowl.outer_radius, bowl.radius + max(1e-5, (0.5 * w) ** 2 / bowl.radius), k_pts + 1)
+    # They end 0.01 mm short of the seam: on the seam the surface's normal is the dome's, square to the
+    # flange (beside it the flange's plane is the nearer surface, unlike beside the dome's courses).
+    rho = np.linspace(bowl.outer_radius, bowl.radius + 1e-5, k_pts + 1)
     out = []
     for k in range(m):
         phi = angle + 2 * np.pi * k / m
