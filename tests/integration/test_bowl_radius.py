@@ -48,9 +48,17 @@ def test_r_max_passes_a_full_run_and_r_max_plus_2_fails(report, base, mode):
 
 def test_cli_prints_json_with_the_keys(tmp_path, capsys):
     out = tmp_path / "br"
-    assert main(["bowl-radius", "--modes", "still", "--json", "--out", str(out)]) == 0
+    # One radius of the process search (a tow plan of the geodesic bowl at still's R_max) keeps this short.
+    assert main(["bowl-radius", "--modes", "still", "--process-tries", "1", "--json", "--out", str(out)]) == 0
     printed = json.loads(capsys.readouterr().out)
     assert {"still_mm", "resolution_mm", "still_next_fails", "paper_reference"} <= set(printed)
+    # The second answer, under the full process rules, with the pattern they lead to.
+    assert printed["still_process_pattern"] == "geodesic"
+    assert printed["still_process_tried_mm"] == [printed["still_mm"]]
+    if printed["still_process_mm"] is None:
+        assert printed["still_process_fails"]  # names the failed checks
+    else:
+        assert printed["still_process_mm"] <= printed["still_mm"]
     assert json.loads((out / "bowl_radius.json").read_text()) == printed
     assert (out / "bowl_radius.png").stat().st_size > 1000
 
@@ -64,3 +72,21 @@ def test_reach_depends_on_the_layout_as_the_arm_folds_and_stretches(base):
     assert near.radius < mid.radius and "J3" in near.next_reason
     # ... and far from it the top of the smallest bowl is out of reach.
     assert far.radius == 0.0 and "out of reach" in far.next_reason
+
+
+def test_the_process_answer_passes_every_check_and_the_next_radius_does_not(base):
+    """The process rules' R_max for one mode at few radii: its verdict passes every machine and process
+    check, and R_max + 1 mm fails one; with no radius passing, the largest tried names what fails."""
+    process = scenario.load(scenarios_path() / "bowl_geodesic.toml")
+    still = bowl_radius.search(base, Mode.STILL)
+    found = bowl_radius.process_search(process, Mode.STILL, still.radius, tries=1)
+    assert found.pattern == "geodesic"
+    if found.radius == 0.0:
+        (v,) = found.verdicts
+        assert not v.reachable and v.radius == pytest.approx(still.radius)
+        checks = ("coverage", "max_gap", "max_overlap", "steering", "roller_conformity", "min_cut_length", "arm")
+        assert any(name in v.reason for name in checks), v.reason
+    else:
+        assert bowl_radius.process_feasible(bowl_radius.with_radius(process, found.radius, Mode.STILL)).reachable
+        nxt = bowl_radius.with_radius(process, found.radius + 1e-3, Mode.STILL)
+        assert not bowl_radius.process_feasible(nxt).reachable
