@@ -103,8 +103,10 @@ def test_named_run_scenarios_and_scene_work_from_an_empty_folder(
     bundled = sorted(p.stem for p in (CHECKOUT / "scenarios").glob("*.toml"))
     assert [line.split()[0] for line in listed.stdout.splitlines()] == bundled
 
-    # The plate is the bundled layup that passes every machine and process check (the paper's bowl is
-    # mechanically valid but fails the process checks: scenarios/README.md), so its run exits 0.
+    # The plate is the bundled layup that passes every machine and process check, so its run exits 0. No
+    # bundled bowl does yet (scenarios/README.md, "What the bundled scenarios fail"): the paper's program is
+    # mechanically valid but fails the process checks, the geodesic one fails reach near the pole, coverage
+    # on the flange and the overlap at the pole. When one passes, this should run `cell run bowl`.
     run = _run([cell, "run", "plane", "--out", "R"], work, env)
     assert run.returncode == 0, run.stderr
     summary = json.loads((work / "R" / "summary.json").read_text())
