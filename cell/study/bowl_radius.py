@@ -248,6 +248,19 @@ def bowl_radius(
     return Report(tuple(results), resolution, time.perf_counter() - t0, layout or sc.layout)
 
 
+def one_mode(
+    sc: scenario.Scenario,
+    mode: Mode,
+    resolution: float = 1e-3,
+    layout: Layout | None = None,
+    confirm: bool = True,
+) -> ModeResult:
+    """One mode of `bowl_radius` on its own, searched from the bottom of the range: the unit of work
+    `cell bowl-radius --workers N` runs as a task (`cell.studies.driver.bowl_radius_on`)."""
+    result = search(sc, mode, resolution=resolution, layout=layout)
+    return _confirm(sc, result, resolution, layout) if confirm else result
+
+
 def layout_at_distance(sc: scenario.Scenario, distance: float) -> Layout:
     """The scenario's layout with the arm base moved along its horizontal line to the platform axis, so
     that it stands `distance` [m] from the axis (height and bearing kept), facing the platform."""

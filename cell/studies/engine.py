@@ -1,0 +1,153 @@
+"""The study engine: Ray, embedded on this machine's cores by default, or a cluster's.
+
+`Engine` starts (or joins) Ray and maps a function over items as Ray tasks, one item a task, at most
+`workers` in flight, yielding each result as it finishes. Ray is an optional dependency (the ``study``
+extra): it is imported only when an engine starts, and its absence is one line that says how to install it.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import socket
+from collections.abc import Callable, Iterator, Sequence
+from types import TracebackType
+from typing import Any
+from urllib.parse import urlsplit
+
+from cell.errors import CellError
+
+#: What to install when Ray is missing.
+INSTALL = 'pip install "afp-cell[study]" (Ray, Optuna and tomli-w)'
+#: How long a cluster's address may take to answer a TCP connection [s].
+CONNECT_TIMEOUT_S = 5.0
+
+
+class EngineError(CellError):
+    """The engine cannot start: Ray is missing, or the cluster's address does not answer."""
+
+
+def _ray() -> Any:
+    try:
+        import ray  # noqa: PLC0415 (a heavy optional dependency, imported when an engine starts)
+    except ImportError:
+        raise EngineError(f"cell study needs Ray: {INSTALL}") from None
+    return ray
+
+
+def _host_port(address: str) -> tuple[str, int]:
+    """(host, port) of ``ray://HOST:PORT`` or ``HOST:PORT``.
+
+    Raises:
+        EngineError: Not of that form.
+    """
+    parts = urlsplit(address if "://" in address else f"ray://{address}")
+    try:
+        port = parts.port
+    except ValueError:
+        port = None
+    if parts.scheme != "ray" or not parts.hostname or port is None:
+        raise EngineError(
+            f"--address = {address!r} is not allowed; expected ray://HOST:PORT (a cluster's Ray client server) "
+            "or HOST:PORT (its head node)"
+        )
+    return parts.hostname, port
+
+
+def check_reachable(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
+    """Raise one line unless `address` accepts a TCP connection within `timeout` [s].
+
+    Raises:
+        EngineError: The address is malformed or nothing answers there.
+    """
+    host, port = _host_port(address)
+    try:
+        with socket.create_connection((host, port), timeout=timeout):
+            pass
+    except OSError as exc:
+        why = exc.strerror or type(exc).__name__
+        raise EngineError(
+            f"--address = {address!r}: no Ray cluster answers at {host}:{port} ({why}); start one with "
+            "`ray start --head` there, or leave --address and RAY_ADDRESS unset to run on this machine"
+        ) from None
+
+
+class Engine:
+    """Ray, started embedded on this machine (the default) or joined on a cluster.
+
+    Args:
+        address: ``ray://HOST:PORT`` or ``HOST:PORT`` of a cluster; None reads ``RAY_ADDRESS``, and without
+            it Ray starts here, quietly, with no dashboard.
+        workers: Tasks in flight at once (and the local instance's CPUs); None: this machine's cores, or
+            the cluster's CPUs.
+    """
+
+    def __init__(self, address: str | None = None, workers: int | None = None) -> None:
+        self.address = address or os.environ.get("RAY_ADDRESS") or None
+        self.workers = workers
+        self._started = False
+
+    def __enter__(self) -> Engine:
+        ray = _ray()
+        if ray.is_initialized():  # a caller (a test module, a notebook) already runs Ray: join it
+            return self
+        quiet = {"logging_level": logging.ERROR, "log_to_driver": False}
+        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+        try:
+            if self.address is None:
+                ray.init(num_cpus=self.workers or os.cpu_count() or 1, include_dashboard=False, **quiet)
+            else:
+                check_reachable(self.address)
+                if self.address.startswith("ray://"):
+                    try:
+                        import grpc  # noqa: F401, PLC0415 (Ray's client needs it; only for ray://)
+                    except ImportError:
+                        raise EngineError(
+                            f'--address {self.address}: a ray:// address needs Ray\'s client: pip install "ray[client]"'
+                        ) from None
+                ray.init(address=self.address, **quiet)
+        except CellError:
+            raise
+        except Exception as exc:  # Ray's own errors are many kinds; each is one line here
+            raise EngineError(f"Ray did not start ({type(exc).__name__}: {' '.join(str(exc).split())[:300]})") from None
+        self._started = True
+        return self
+
+    def __exit__(
+        self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        if self._started:
+            _ray().shutdown()
+            self._started = False
+
+    @property
+    def slots(self) -> int:
+        """Tasks kept in flight: `workers`, or the CPUs Ray offers."""
+        if self.workers:
+            return self.workers
+        return max(1, int(_ray().cluster_resources().get("CPU", 1)))
+
+    def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[tuple[int, Any, BaseException | None]]:
+        """Run ``fn(item)`` for every item as a Ray task (1 CPU each), as they finish.
+
+        Yields:
+            (index into `items`, the result or None, None or the task's failure: a Ray error, a worker
+            that died, an exception `fn` raised).
+        """
+        ray = _ray()
+        remote = ray.remote(num_cpus=1, max_retries=0)(fn)
+        pending: dict[Any, int] = {}
+        queue = list(range(len(items)))[::-1]
+        slots = self.slots
+        while queue or pending:
+            while queue and len(pending) < slots:
+                i = queue.pop()
+                pending[remote.remote(items[i])] = i
+            done, _ = ray.wait(list(pending), num_returns=1)
+            ref = done[0]
+            i = pending.pop(ref)
+            try:
+                value, error = ray.get(ref), None
+            except Exception as exc:  # ray.exceptions.RayError and a task's own exception alike
+                value, error = None, exc
+            yield i, value, error
