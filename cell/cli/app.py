@@ -16,6 +16,7 @@ from cell.output import committed
 #: Sub-command modules, in the order `cell --help` lists them.
 COMMANDS = (
     "cell.cli.bowl_radius",
+    "cell.cli.study",
     "cell.cli.run",
     "cell.cli.scenarios",
     "cell.cli.scene",

@@ -59,3 +59,20 @@ def step_bar(label: str, total: int | None = None) -> Iterator[Callable[[str], N
         yield start
         if started:
             bar.update(1)
+
+
+@contextmanager
+def count_bar(label: str, total: int) -> Iterator[Callable[[int, int, int], None]]:
+    """A bar of evaluations, with how many failed and the ETA (`cell study`).
+
+    Yields:
+        A callback taking (done, failed, total); the total may change (a search that stops early).
+    """
+    with tqdm(total=total, desc=label, unit="eval", file=sys.stderr, disable=not on_terminal()) as bar:
+
+        def advance(done: int, failed: int, total: int) -> None:
+            bar.total = total
+            bar.set_postfix_str(f"failed {failed}", refresh=False)
+            bar.update(done - bar.n)
+
+        yield advance
