@@ -7,10 +7,13 @@ import json
 from pathlib import Path
 
 from cell.cli.progress import step_bar
+from cell.cli.study import workers
 from cell.errors import ConfigError
 from cell.output import atomic_dir
 from cell.planning.decompose import Mode
 from cell.resources import find_scenario
+from cell.studies import driver
+from cell.studies.engine import Engine
 from cell.study import bowl_radius, scenario
 
 
@@ -29,6 +32,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="first move the arm to the distance where `still` reaches the paper's 62 mm",
     )
+    p.add_argument(
+        "--workers",
+        type=int,
+        help="run the modes (each with its confirming runs) as Ray tasks on this many workers "
+        "(`cell study`'s engine; needs the study extra)",
+    )
+    p.add_argument(
+        "--address", help="with --workers: a Ray cluster (ray://HOST:PORT or HOST:PORT); default RAY_ADDRESS"
+    )
     p.add_argument("--out", type=Path, help="folder for bowl_radius.json and bowl_radius.png")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_run)
@@ -43,12 +55,21 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError(str(path), "mandrel.kind", type(sc.mandrel).__name__, '"bowl"')
 
     res = args.resolution_mm * 1e-3
+    if args.workers is not None and args.paper_layout:
+        raise ConfigError(
+            None, "--workers", args.workers, "no --workers with --paper-layout (its distance search is serial)"
+        )
     if args.paper_layout:
         # The distance bisection takes as many steps as it needs: a counter, not a bar.
         with step_bar("bowl radius, paper layout") as note:
             distance, report = bowl_radius.paper_layout(sc, resolution=res, progress=note)
         out = report.as_dict()
         out["paper_layout_distance_mm"] = distance * 1e3
+    elif args.workers is not None:
+        modes = [Mode(m) for m in args.modes]
+        with Engine(args.address, workers(args.workers)) as engine:
+            report = driver.bowl_radius_on(engine, sc.text, modes, res)
+        out = report.as_dict()
     else:
         modes = [Mode(m) for m in args.modes]
         with step_bar("bowl radius", total=len(modes)) as note:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from cell.cli.progress import count_bar
 from cell.errors import ConfigError
-from cell.output import atomic_dir, check_out, write_manifest
+from cell.output import atomic_dir, check_out, read_manifest, write_manifest
 from cell.studies import driver, outputs, spec
 from cell.studies.engine import Engine
 
@@ -18,7 +18,9 @@ from cell.studies.engine import Engine
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("study", help="a design study: sweep or optimise scenario keys, evaluated as Ray tasks")
     p.add_argument("study", type=Path, help="study TOML file (keys in studies/README.md)")
-    p.add_argument("--out", type=Path, required=True, help="results folder; a rerun into it computes only what is missing")
+    p.add_argument(
+        "--out", type=Path, required=True, help="results folder; a rerun into it computes only what is missing"
+    )
     p.add_argument(
         "--address",
         help="a Ray cluster: ray://HOST:PORT (its client server) or HOST:PORT (its head node); default: RAY_ADDRESS, "
@@ -42,17 +44,18 @@ def _run(args: argparse.Namespace) -> int:
     inputs = [study.file, study.scenario_file]
     check_out(args.out, inputs)
     t0 = time.perf_counter()
-    with atomic_dir(args.out, inputs=inputs, command="cell study") as tmp:
+    with Engine(args.address, n) as engine, atomic_dir(args.out, inputs=inputs, command="cell study") as tmp:
         # The evaluations go into the results folder itself as they finish (a killed study keeps them);
         # the folder is marked as cell's, so the rerun may replace it with the finished study.
         out = args.out.resolve()
-        if not out.is_dir():
-            out.mkdir(parents=True)
+        out.mkdir(parents=True, exist_ok=True)
+        if read_manifest(out) is None:  # new or empty (atomic_dir refuses any other folder)
             write_manifest(out, "cell study (unfinished)")
         evals = out / driver.EVALS
-        with Engine(args.address, n) as engine, count_bar(f"study {study.name}", 0) as progress:
+        with count_bar(f"study {study.name}", 0) as progress:
             rows, computed = driver.run(study, engine, evals, progress)
-        shutil.copytree(evals, tmp / driver.EVALS)
+        if evals.is_dir():
+            shutil.copytree(evals, tmp / driver.EVALS)
         info = outputs.write(study, rows, tmp, computed, time.perf_counter() - t0)
     if args.json:
         print(json.dumps(info, indent=2))

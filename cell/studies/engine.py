@@ -88,9 +88,20 @@ class Engine:
         self._started = False
 
     def __enter__(self) -> Engine:
+        if self.address is not None:
+            check_reachable(self.address)  # at once: a wrong address is one line before any work
+        return self
+
+    def start(self) -> None:
+        """Start or join Ray (`map` does it when it first has work: a study with nothing to compute never
+        starts it). Idempotent.
+
+        Raises:
+            EngineError: Ray is missing, the address does not answer, or Ray fails to start.
+        """
         ray = _ray()
-        if ray.is_initialized():  # a caller (a test module, a notebook) already runs Ray: join it
-            return self
+        if ray.is_initialized():  # this engine, or a caller (a test module, a notebook), already runs Ray
+            return
         quiet = {"logging_level": logging.ERROR, "log_to_driver": False}
         os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
         try:
@@ -111,11 +122,8 @@ class Engine:
         except Exception as exc:  # Ray's own errors are many kinds; each is one line here
             raise EngineError(f"Ray did not start ({type(exc).__name__}: {' '.join(str(exc).split())[:300]})") from None
         self._started = True
-        return self
 
-    def __exit__(
-        self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
+    def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None) -> None:
         if self._started:
             _ray().shutdown()
             self._started = False
@@ -134,6 +142,9 @@ class Engine:
             (index into `items`, the result or None, None or the task's failure: a Ray error, a worker
             that died, an exception `fn` raised).
         """
+        if not items:
+            return
+        self.start()
         ray = _ray()
         remote = ray.remote(num_cpus=1, max_retries=0)(fn)
         pending: dict[Any, int] = {}

@@ -254,7 +254,12 @@ def _constraint(c: Any) -> str:
     if c.min is None and c.max is None:
         return c.metric
     return " and ".join(
-        t for t in (f"{c.metric} >= {c.min:g}" if c.min is not None else "", f"{c.metric} <= {c.max:g}" if c.max is not None else "") if t
+        t
+        for t in (
+            f"{c.metric} >= {c.min:g}" if c.min is not None else "",
+            f"{c.metric} <= {c.max:g}" if c.max is not None else "",
+        )
+        if t
     )
 
 

@@ -91,7 +91,9 @@ class Constraint:
         if value is None or (self.min is None and self.max is None):
             return 0.0 if self.holds(value) else 1.0
         v = float(value)
-        return max(0.0, (self.min - v) if self.min is not None else 0.0, (v - self.max) if self.max is not None else 0.0)
+        return max(
+            0.0, (self.min - v) if self.min is not None else 0.0, (v - self.max) if self.max is not None else 0.0
+        )
 
 
 @dataclass(frozen=True)
@@ -149,7 +151,9 @@ def _parameter(t: Table, where: str) -> Parameter:
     f = t.file
     key = t.string("key")
     if not _KEY_RE.fullmatch(key):
-        raise ConfigError(f, f"{where}.key", key, 'a scenario key such as "mandrel.radius_mm" or "layout.arm_base_mm[0]"')
+        raise ConfigError(
+            f, f"{where}.key", key, 'a scenario key such as "mandrel.radius_mm" or "layout.arm_base_mm[0]"'
+        )
     kinds = [k for k in ("values", "range", "bounds") if t.has(k)]
     if len(kinds) != 1:
         raise ConfigError(f, where, kinds, 'exactly one of "values" (a list), "range" (with "step") or "bounds"')
@@ -253,7 +257,12 @@ def load(path: str | Path) -> Study:
     if search is Search.GRID:
         for i, p in enumerate(parameters):
             if p.bounds is not None:
-                raise ConfigError(f, f"parameter[{i}].bounds", list(p.bounds), 'a list or a range for a grid search (bounds need kind = "random" or "tpe")')
+                raise ConfigError(
+                    f,
+                    f"parameter[{i}].bounds",
+                    list(p.bounds),
+                    'a list or a range for a grid search (bounds need kind = "random" or "tpe")',
+                )
         size = math.prod(len(p.values) for p in parameters)
         if size > MAX_EVALUATIONS:
             raise ConfigError(f, "parameter", f"a grid of {size} points", f"at most {MAX_EVALUATIONS} points")
@@ -358,7 +367,7 @@ _LIST_DEFAULTS = {"layout.arm_base_mm": [100.0, 350.0, 100.0], "layout.platform_
 
 
 def _fill_default_list(data: dict[str, Any], key: str) -> None:
-    name = key.split("[")[0]
+    name = key.split("[", maxsplit=1)[0]
     if "[" not in key or name not in _LIST_DEFAULTS:
         return
     table, _, leaf = name.rpartition(".")
