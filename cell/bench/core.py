@@ -19,6 +19,7 @@ SUITES = (
     "cell.bench.render",
     "cell.bench.memory",
     "cell.bench.layup",
+    "cell.bench.study",
 )
 
 

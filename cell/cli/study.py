@@ -17,7 +17,7 @@ from cell.studies.engine import Engine
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("study", help="a design study: sweep or optimise scenario keys, evaluated as Ray tasks")
-    p.add_argument("study", type=Path, help="study TOML file (keys in studies/README.md)")
+    p.add_argument("study", help="study TOML file, or a bundled study's name (smoke, arm_layout, capability)")
     p.add_argument(
         "--out", type=Path, required=True, help="results folder; a rerun into it computes only what is missing"
     )
@@ -40,7 +40,7 @@ def workers(value: int | None) -> int | None:
 
 def _run(args: argparse.Namespace) -> int:
     n = workers(args.workers)
-    study = spec.load(args.study)
+    study = spec.load(spec.find_study(args.study))
     inputs = [study.file, study.scenario_file]
     check_out(args.out, inputs)
     t0 = time.perf_counter()

@@ -7,6 +7,7 @@ extra): it is imported only when an engine starts, and its absence is one line t
 
 from __future__ import annotations
 
+import importlib.util
 import logging
 import os
 import socket
@@ -109,13 +110,10 @@ class Engine:
                 ray.init(num_cpus=self.workers or os.cpu_count() or 1, include_dashboard=False, **quiet)
             else:
                 check_reachable(self.address)
-                if self.address.startswith("ray://"):
-                    try:
-                        import grpc  # noqa: F401, PLC0415 (Ray's client needs it; only for ray://)
-                    except ImportError:
-                        raise EngineError(
-                            f'--address {self.address}: a ray:// address needs Ray\'s client: pip install "ray[client]"'
-                        ) from None
+                if self.address.startswith("ray://") and importlib.util.find_spec("grpc") is None:
+                    raise EngineError(
+                        f'--address {self.address}: a ray:// address needs Ray\'s client: pip install "ray[client]"'
+                    )
                 ray.init(address=self.address, **quiet)
         except CellError:
             raise

@@ -9,12 +9,14 @@ value and what is allowed.
 
 from __future__ import annotations
 
+import contextlib
 import enum
 import math
 import re
 import tomllib
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -137,6 +139,28 @@ class Study:
     seed: int
 
 
+def studies_path() -> Path:
+    """The folder of the bundled studies (the checkout's `studies/`, carried by the wheel as package data)."""
+    return Path(str(resources.files("cell") / "_data" / "studies"))
+
+
+def find_study(name_or_path: str | Path) -> Path:
+    """The study file a command line names: an existing path wins, otherwise a bundled name (``smoke``).
+
+    Raises:
+        ConfigError: Neither a file nor a bundled study.
+    """
+    path = Path(name_or_path)
+    with contextlib.suppress(OSError):
+        if path.is_file():
+            return path
+    bundled = studies_path() / f"{str(name_or_path).removesuffix('.toml')}.toml"
+    if bundled.is_file():
+        return bundled
+    names = ", ".join(sorted(p.stem for p in studies_path().glob("*.toml")))
+    raise ConfigError(None, "study", str(name_or_path), f"an existing study file or a bundled name: {names}")
+
+
 def _scenario_file(value: str, study_file: Path) -> Path:
     """A base scenario: a path relative to the study file, a path, or a bundled name."""
     beside = study_file.parent / value
@@ -171,9 +195,9 @@ def _parameter(t: Table, where: str) -> Parameter:
     if kind == "bounds":
         t.done()
         return Parameter(key, bounds=(lo, hi), integer=integer)
-    step = t.data.get("step")
+    step: Any = t.data.get("step")
     t.has("step")
-    if not _number(step) or step <= 0:
+    if step is None or not _number(step) or step <= 0:
         raise ConfigError(f, f"{where}.step", step, "a number > 0 (a range needs its step)")
     count = math.floor((hi - lo) / step + 1e-9) + 1
     if count > MAX_EVALUATIONS:

@@ -122,3 +122,20 @@ def test_unreachable_address_is_one_line_exit_2(tmp_path, capsys, address):
     err = capsys.readouterr().err.strip()
     assert err.startswith("cell: error:") and "\n" not in err and "--address" in err
     assert not out.exists()
+
+
+def test_bowl_radius_workers_equals_the_serial_search(engine, capsys):
+    args = ["bowl-radius", "--modes", "still", "--resolution-mm", "5", "--json"]
+    assert main([*args, "--workers", "2"]) == 0
+    on_ray = json.loads(capsys.readouterr().out)
+    assert main(args) == 0
+    serial = json.loads(capsys.readouterr().out)
+    del on_ray["wall_time_s"], serial["wall_time_s"]
+    assert on_ray == serial
+
+
+def test_bundled_study_by_name(tmp_path, capsys):
+    # the name resolves to the bundled file; a bad --workers is refused before any work
+    assert main(["study", "smoke", "--out", str(tmp_path / "x"), "--workers", "0"]) == 2
+    assert "--workers" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
