@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from cell.errors import ConfigError
-from cell.studies import driver, spec
+from cell.studies import driver, outputs, spec
 from cell.studies.evaluate import Task, load_scenario, run_metrics
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -168,3 +168,29 @@ def test_least_margin_is_the_tightest_error_over_its_limit():
     }
     limits = {"max_normal_error_deg": 0.5, "max_tracking_error_mm": 0.1, "max_contact_error_mm": 0.1}
     assert run_metrics(summary, limits)["least_margin"] == pytest.approx(0.1)
+
+
+def test_outputs_of_a_four_parameter_study(tmp_path):
+    study = spec.load(STUDIES / "arm_layout.toml")
+    points = spec.random_points(study.parameters, 6, seed=1)
+    rows = []
+    for i, p in enumerate(points):
+        r_max = None if i == 2 else 60.0 + i
+        rows.append(
+            {
+                "hash": f"{i:064x}",
+                "params": p,
+                "status": "failed" if r_max is None else "ok",
+                "reason": "ConfigError: x" if r_max is None else "",
+                "metrics": {} if r_max is None else {"r_max_min_mm": r_max, "r_max_still_mm": r_max},
+                "result": {},
+                "wall_s": 1.0,
+                "text": f"name = 'p{i}'\n",
+            }
+        )
+    info = outputs.write(study, rows, tmp_path, computed=6, wall_s=2.0)
+    assert info["best"]["params"] == points[5] and info["failed"] == 1 and info["feasible"] == 5
+    assert (tmp_path / "best.toml").read_text() == "name = 'p5'\n"
+    assert len((tmp_path / "results.csv").read_text().splitlines()) == 7
+    for name in ("parallel.png", "history.png", "report.html", "study.json"):
+        assert (tmp_path / name).stat().st_size > 0
