@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib import colormaps
 
 from cell.figures import figure, save_png
 from cell.studies.driver import best, score
@@ -127,7 +128,7 @@ def plot_parallel(study: Study, rows: Sequence[dict[str, Any]], path: Path) -> N
     scaled = (data - lo) / span
     fig = figure(7.5, 4.2)
     ax = fig.add_subplot()
-    cmap = figure_cmap()
+    cmap = colormaps["viridis"]
     finite = np.isfinite(y)
     norm = (y - np.nanmin(y)) / max(np.nanmax(y) - np.nanmin(y), 1e-300) if finite.any() else y
     for k in range(data.shape[1]):
@@ -144,13 +145,6 @@ def plot_parallel(study: Study, rows: Sequence[dict[str, Any]], path: Path) -> N
     ax.set_yticks([])
     ax.set_title(f"{study.name}: parallel coordinates (dashed: failed or infeasible)")
     save_png(fig, path)
-
-
-def figure_cmap() -> Any:
-    """The colour map of the objective."""
-    from matplotlib import colormaps  # noqa: PLC0415 (matplotlib's registry; figures import it lazily too)
-
-    return colormaps["viridis"]
 
 
 def plot(study: Study, rows: Sequence[dict[str, Any]], folder: Path) -> list[Path]:
