@@ -4,6 +4,7 @@ the fixed cost of starting Ray and running a first task (goal <= 5 s)."""
 from __future__ import annotations
 
 import importlib.util
+import os
 import statistics
 import time
 
@@ -33,9 +34,10 @@ def overhead_s() -> float:
 
 
 def rates(study_file: str = STUDY) -> tuple[float, float]:
-    """Evaluations per second of the study's points on 1 and on 2 workers, on one warm Ray of 2 CPUs."""
+    """Evaluations per second of the study's points (each twice) on 1 and on 2 workers, on one warm Ray of 2 CPUs."""
     study = spec.load(spec.find_study(study_file))
-    tasks = [driver.task(study, p) for p in spec.grid(study.parameters)]
+    # Each point twice: eight evaluations, so that two workers finish together more nearly.
+    tasks = [driver.task(study, p) for p in spec.grid(study.parameters)] * 2
     out = []
     with Engine(workers=2) as engine:
         list(engine.map(first_task, [None, None]))  # both workers started and warm
@@ -52,13 +54,20 @@ def rows(repeats: int) -> list[Row]:
         return []  # the study extra is not installed: nothing to time
     overheads = [overhead_s() for _ in range(max(1, min(repeats, 3)))]
     one, two = rates()
+    # Other work on the machine takes cores from the workers: the figures hold for a load below the cores.
+    load = os.getloadavg()[0]
     return [
         Row(
             "study_parallel_efficiency",
             two / one / 2.0,
             "ratio",
             goal=0.8,
-            extra={"evals_per_s_1_worker": one, "evals_per_s_2_workers": two, "study": f"studies/{STUDY}"},
+            extra={
+                "evals_per_s_1_worker": one,
+                "evals_per_s_2_workers": two,
+                "study": f"studies/{STUDY}",
+                "load_average_1min": load,
+            },
         ),
         Row(
             "study_overhead_s",
@@ -66,6 +75,6 @@ def rows(repeats: int) -> list[Row]:
             "s",
             goal=5.0,
             higher_is_better=False,
-            extra={"samples_s": overheads},
+            extra={"samples_s": overheads, "load_average_1min": load},
         ),
     ]
