@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import tomllib
 from pathlib import Path
@@ -194,3 +195,32 @@ def test_outputs_of_a_four_parameter_study(tmp_path):
     assert len((tmp_path / "results.csv").read_text().splitlines()) == 7
     for name in ("parallel.png", "history.png", "report.html", "study.json"):
         assert (tmp_path / name).stat().st_size > 0
+
+
+class FakeEngine:
+    """Stands in for Ray: each task's objective is a smooth function of its parameters (no simulation)."""
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def map(self, fn, items):
+        for i, t in enumerate(items):
+            self.calls += 1
+            x = [t.params[k] for k in sorted(t.params)]
+            r = 100.0 - sum((v - 100.0) ** 2 for v in x[:3]) / 100.0
+            metrics = {"r_max_min_mm": r, "r_max_still_mm": r}
+            yield i, {"hash": t.digest, "params": t.params, "status": "ok", "reason": "", "metrics": metrics}, None
+
+
+def test_tpe_points_depend_on_seed_and_batch_only(tmp_path):
+    study = spec.load(STUDIES / "arm_layout.toml")
+    short = dataclasses.replace(study, samples=4)
+    rows8, computed8 = driver.run(dataclasses.replace(study, samples=8), FakeEngine(), tmp_path / "a")
+    rows4, _ = driver.run(short, FakeEngine(), tmp_path / "b")
+    assert computed8 == 8
+    assert [r["params"] for r in rows4] == [r["params"] for r in rows8[:4]]
+    # the longer study into the shorter one's folder computes only the 4 points it lacks
+    engine = FakeEngine()
+    rows, computed = driver.run(dataclasses.replace(study, samples=8), engine, tmp_path / "b")
+    assert computed == 4 and engine.calls == 4
+    assert [r["params"] for r in rows] == [r["params"] for r in rows8]
