@@ -105,6 +105,9 @@ class Engine:
             return
         quiet = {"logging_level": logging.ERROR, "log_to_driver": False}
         os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+        # Ray's raylet runs its workers at nice 15 by default: on a busy machine a study's evaluations would
+        # then get a fraction of the CPU a `cell run` gets. They run at the caller's priority instead.
+        os.environ.setdefault("RAY_worker_niceness", "0")
         try:
             if self.address is None:
                 ray.init(num_cpus=self.workers or os.cpu_count() or 1, include_dashboard=False, **quiet)
