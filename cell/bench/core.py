@@ -15,11 +15,11 @@ SUITES = (
     "cell.cobot3dp.bench",
     "cell.bench.run",
     "cell.bench.bowl_radius",
+    "cell.bench.study",
     "cell.bench.workspace",
     "cell.bench.render",
     "cell.bench.memory",
     "cell.bench.layup",
-    "cell.bench.study",
 )
 
 
