@@ -21,7 +21,7 @@ from typing import Any
 
 import mujoco
 
-from cell.errors import CellError
+from cell.errors import CellError, ConfigError
 from cell.planning.decompose import Mode
 from cell.study import bowl_radius, pipeline, scenario
 
@@ -160,6 +160,8 @@ def evaluate(task: Task) -> dict[str, Any]:
     status, reason = "ok", ""
     try:
         metrics, result = (_bowl_radius if task.experiment == Experiment.BOWL_RADIUS.value else _run)(task)
+    except ConfigError as exc:  # without the file: it names the evaluation's temporary copy
+        status, reason = "failed", f"ConfigError: {ConfigError(None, exc.key, exc.value, exc.allowed)}"
     except CellError as exc:
         status, reason = "failed", f"{type(exc).__name__}: {' '.join(str(exc).split())}"
     except Exception as exc:  # a bug must not stop the study: its row says what and where

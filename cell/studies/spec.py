@@ -326,7 +326,8 @@ def _check_first_point(study: Study) -> None:
             str(study.file),
             f"parameter[{index}].key",
             key,
-            f"a scenario key and value that {study.scenario_file.name} accepts ({exc})",
+            f"a scenario key and value that {study.scenario_file.name} accepts "
+            f"({ConfigError(None, exc.key, exc.value, exc.allowed)})",
         ) from None
 
 
