@@ -90,7 +90,9 @@ def _failed(t: Task, exc: BaseException) -> dict[str, Any]:
     }
 
 
-class _Counter:
+class Counter:
+    """Evaluations done, failed and computed (not read back), reported to `progress` after each."""
+
     def __init__(self, total: int, progress: Progress | None) -> None:
         self.total, self.done, self.failed, self.progress = total, 0, 0, progress
         self.computed = 0
@@ -103,7 +105,7 @@ class _Counter:
 
 
 def evaluate_all(
-    tasks: Sequence[Task], engine: Engine, store: Store, counter: _Counter, limit: int | None = None
+    tasks: Sequence[Task], engine: Engine, store: Store, counter: Counter, limit: int | None = None
 ) -> list[dict[str, Any]]:
     """The rows of `tasks`, in order: stored ones read back, the others evaluated on the engine and stored.
 
@@ -151,7 +153,7 @@ def run(
         points = list(grid(study.parameters))
     else:
         points = random_points(study.parameters, study.samples, study.seed)
-    counter = _Counter(len(points), progress)
+    counter = Counter(len(points), progress)
     rows = evaluate_all([task(study, p) for p in points], engine, store, counter, limit)
     return rows, counter.computed
 
@@ -182,7 +184,7 @@ def _tpe(
         seed=study.seed, constraints_func=violations if study.constraints else None, n_startup_trials=study.batch
     )
     opt = optuna.create_study(direction="maximize" if study.maximize else "minimize", sampler=sampler)
-    counter = _Counter(study.samples, progress)
+    counter = Counter(study.samples, progress)
     rows: list[dict[str, Any]] = []
     while len(rows) < study.samples:
         if limit is not None and counter.computed >= limit:

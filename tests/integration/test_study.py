@@ -110,7 +110,7 @@ def test_a_failing_evaluation_is_a_row_with_its_reason(engine, tmp_path):
 def test_an_exception_in_a_task_is_a_failed_row(engine, tmp_path):
     store = driver.Store(tmp_path / driver.EVALS)
     t = Task("run", "this is not toml = = =", {"k": 1})
-    counter = driver._Counter(1, None)
+    counter = driver.Counter(1, None)
     (row,) = driver.evaluate_all([t], engine, store, counter)
     assert row["status"] == "failed" and "syntax" in row["reason"]
 
