@@ -44,3 +44,13 @@ def test_a_step_bar_counts_every_step_it_was_told_of(monkeypatch: pytest.MonkeyP
             start(mode)
     last = err.getvalue().replace("\r", "\n").strip().splitlines()[-1]
     assert "3/3" in last and "optimized" in last
+
+
+def test_a_count_bar_shows_done_failed_and_the_total(monkeypatch: pytest.MonkeyPatch) -> None:
+    err = _Terminal()
+    monkeypatch.setattr("sys.stderr", err)
+    with progress.count_bar("study smoke", 0) as advance:
+        for done in range(1, 5):
+            advance(done, done // 3, 4)
+    text = err.getvalue()
+    assert "study smoke" in text and "4/4" in text and "failed 1" in text
