@@ -15,6 +15,7 @@ SUITES = (
     "cell.cobot3dp.bench",
     "cell.bench.run",
     "cell.bench.bowl_radius",
+    "cell.bench.study",
     "cell.bench.workspace",
     "cell.bench.render",
     "cell.bench.memory",
