@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import site
 import subprocess
 import sys
 import sysconfig
+import urllib.request
 import zipfile
 from pathlib import Path
 
@@ -120,3 +122,88 @@ def test_named_run_scenarios_and_scene_work_from_an_empty_folder(
     assert compiled.returncode == 0, compiled.stderr
     _, model = workcell.compose(pipeline.cell_config(scenario_file.load(scenario("bowl"))))
     assert [int(v) for v in compiled.stdout.split()] == [model.nq, model.nu, model.neq, model.nmesh]
+
+
+#: One cheap invocation of each command the README's "Commands" table lists, run from the wheel in a folder
+#: where `cell run plane --out R` has run. Each is (arguments, expected exit code, a file it must write).
+COMMANDS: dict[str, list[tuple[list[str], int, str | None]]] = {
+    "run": [(["run", "bowl", "--out", "B"], 1, "B/summary.json")],
+    "scenarios": [(["scenarios"], 0, None)],
+    "scene": [(["scene", "--out", "bare.xml"], 0, "bare.xml")],
+    "render": [(["render", "R", "--width-px", "160", "--height-px", "120", "--speedup", "50"], 0, "R/video.mp4")],
+    "view": [],  # a server: started and read by `test_cell_view_serves_the_run_from_the_wheel`
+    "plan": [(["plan", "bowl_geodesic", "--out", "P"], 0, "P/quality.json")],
+    "export": [(["export", "R", "--post", "json", "--out", "E"], 0, "E/program.json")],
+    "replay": [(["replay", "E", "--out", "RR"], 0, "RR/replay.json")],
+    "bowl-radius": [
+        (["bowl-radius", "--modes", "still", "--resolution-mm", "10", "--process-tries", "0", "--out", "BR"], 0, None)
+    ],
+    "study": [(["study", "smoke", "--out", "S", "--workers", "2"], 0, "S/results.csv")],
+    "workspace": [(["workspace", "limits"], 0, None)],
+    "arm": [(["arm", "fk", "--q-deg", "0", "0", "90", "0", "0", "0"], 0, None)],
+    "platform": [(["platform", "ik", "--roll-deg", "2"], 0, None)],
+    "cobot3dp": [(["cobot3dp", "line", "--out", "C"], 0, None)],
+    "bench": [(["bench", "--only", "arm", "--repeats", "1"], 0, None)],
+}
+
+
+def _readme_commands() -> set[str]:
+    """The command names of the README's "Commands" table."""
+    text = (CHECKOUT / "README.md").read_text()
+    table = text.split("## Commands", 1)[1].split("\n## ", 1)[0]
+    return set(re.findall(r"^\| `cell ([a-z0-9-]+)", table, flags=re.MULTILINE))
+
+
+@pytest.fixture(scope="module")
+def plate_run(installed: tuple[Path, Path, dict[str, str]], tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """An empty folder in which the wheel's `cell run plane --out R` has run."""
+    _, venv, env = installed
+    work = tmp_path_factory.mktemp("readme")
+    run = _run([str(venv / "bin" / "cell"), "run", "plane", "--out", "R"], work, env)
+    assert run.returncode == 0, run.stderr
+    return work
+
+
+def test_every_readme_command_works_from_the_wheel(
+    installed: tuple[Path, Path, dict[str, str]], plate_run: Path
+) -> None:
+    _, venv, env = installed
+    assert _readme_commands() == set(COMMANDS), "a README command without a wheel check, or the reverse"
+    for name, calls in COMMANDS.items():
+        for args, code, written in calls:
+            proc = _run([str(venv / "bin" / "cell"), *args], plate_run, env, timeout=600)
+            assert proc.returncode == code, (name, proc.returncode, proc.stderr[-2000:])
+            assert "Traceback" not in proc.stderr, (name, proc.stderr[-2000:])
+            if written is not None:
+                assert (plate_run / written).is_file(), (name, written)
+    # The paper's bowl: the wheel finds it and lays it (every machine check passes); its latitude circles
+    # fail the process checks only, which is why its run exits 1 (scenarios/README.md).
+    bowl = json.loads((plate_run / "B" / "summary.json").read_text())
+    assert bowl["mechanical_valid"] is True and bowl["valid"] is False
+    assert bowl["failed_checks"] and all(c["check"] in bowl["checks"] for c in bowl["failed_checks"])
+
+
+def test_cell_view_serves_the_run_from_the_wheel(installed: tuple[Path, Path, dict[str, str]], plate_run: Path) -> None:
+    _, venv, env = installed
+    server = subprocess.Popen(
+        [str(venv / "bin" / "cell"), "view", "R", "--port", "0"],
+        cwd=plate_run,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        assert server.stdout is not None
+        url = None
+        for line in server.stdout:
+            found = re.search(r"http://[0-9.]+:[0-9]+\S*", line)
+            if found:
+                url = found.group(0)
+                break
+        assert url is not None, "cell view printed no address"
+        with urllib.request.urlopen(url, timeout=30) as page:
+            assert page.status == 200 and b"<html" in page.read().lower()
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
