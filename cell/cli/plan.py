@@ -84,7 +84,7 @@ def _run(args: argparse.Namespace) -> int:
         raise ConfigError(None, "--sample-spacing-mm", args.sample_spacing_mm, "a number in [0.1, 100]")
     sc = load_plan_inputs(path, spacing)
     mandrel = sc.mandrel
-    inputs = (path, *mandrel.source_files())
+    inputs = (path, *mandrel.source_files(), *([sc.path_file] if sc.path_file else []))
     check_out(args.out, inputs)  # before planning
     # The same tow planning, refusal (every tow dropped: exit 2) and tow quality as `cell run`.
     program = pipeline.plan_path(sc)

@@ -8,9 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cell.cli.app import main
 from cell.errors import ConfigError
 from cell.layup import external
-from cell.layup.paths import Layup, Motion, layup_from_table
+from cell.layup.paths import Layup, Motion, ToolPath, layup_from_table
 from cell.mandrels import Plate
 
 PLATE = Plate(length=0.1016, width=0.1016, thickness=0.01)
@@ -105,3 +106,21 @@ def test_bad_files_are_one_line_each(tmp_path: Path) -> None:
     _refused(tmp_path, [*HEADER, "tow0_on"], [[*r, 1.0] for r in rows], "tow states")
     _refused(tmp_path, [*HEADER, "colour"], [[*r, 1.0] for r in rows], "column = 'colour'|column = colour")
     _refused(tmp_path, [*HEADER, "ply"], [[*r, 2.0] for r in rows], r"ply = 2.0 .*\[0, 1\]")
+
+
+def test_cell_plan_lays_an_external_path_as_read_and_keeps_its_file(tmp_path: Path) -> None:
+    """`cell plan` of a scenario with `[path] file` writes the external path (the same points as read),
+    not a planned one, and refuses an `--out` that would replace the path file's folder."""
+
+    rows = generate(0.0, [-12.7, 12.7])
+    write(tmp_path / "courses.csv", HEADER, rows)
+    (tmp_path / "ext.toml").write_text(
+        'name = "ext"\n[mandrel]\nkind = "plane"\nlength_mm = 101.6\nwidth_mm = 101.6\nthickness_mm = 10\n'
+        '[layup]\ntows = 4\n[path]\nfile = "courses.csv"\n'
+    )
+    assert main(["plan", str(tmp_path / "ext.toml"), "--out", str(tmp_path / "plan")]) == 0
+    planned = ToolPath.load(tmp_path / "plan" / "path.csv")
+    np.testing.assert_allclose(1e3 * planned.points, np.asarray(rows)[:, 1:4], atol=1e-9)
+    assert planned.n_courses == 2
+    assert main(["plan", str(tmp_path / "ext.toml"), "--out", str(tmp_path)]) == 2
+    assert (tmp_path / "courses.csv").is_file()
