@@ -12,13 +12,15 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import viser
 from scipy.spatial.transform import Rotation
 
 from cell.viz.replay import Replay
+
+if TYPE_CHECKING:
+    import viser
 
 #: Default address: only this machine can connect.
 HOST = "127.0.0.1"
@@ -267,6 +269,10 @@ def serve(rep: Replay, host: str = HOST, port: int = PORT, ready: threading.Even
         port: TCP port (0: any free port).
         ready: Set once the server listens (for tests).
     """
+    # viser is heavy (~0.14 s to import) and only `cell view` needs it: imported here, not with the module,
+    # so that every other command starts without it.
+    import viser  # noqa: PLC0415  (a heavy optional dependency, delayed)
+
     server = viser.ViserServer(host=host, port=port, label=f"cell view: {rep.name}", verbose=False)
     try:
         viewer = Viewer(rep, server)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -11,6 +13,13 @@ from cell.cli import app
 
 def test_view_is_registered() -> None:
     assert "cell.cli.view" in app.COMMANDS
+
+
+def test_building_the_cli_does_not_import_viser() -> None:
+    # In a fresh interpreter: this one may have imported viser for another test.
+    code = "import sys, cell.cli.app as a; a.build_parser(); print('viser' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60)
+    assert out.stdout.strip() == "False"
 
 
 @pytest.mark.parametrize(
