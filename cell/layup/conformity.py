@@ -18,48 +18,74 @@ import numpy as np
 from cell.layup import paths
 from cell.layup.paths import ToolPath
 from cell.layup.plies import PlyRules
-from cell.layup.towlines import lateral_lines, offsets
+from cell.layup.towlines import PathLines, offset_lines, offsets
 from cell.mandrels import Mandrel
 
 
-def roller_gaps(mandrel: Mandrel, path: ToolPath) -> np.ndarray:
+def roller_gaps(mandrel: Mandrel, path: ToolPath, lines: PathLines | None = None) -> np.ndarray:
     """Gap between the seated roller line and the surface at each tow's edges and centre, (M, 2T + 1) [m].
 
     Column j is at offset (j - T) w / 2 along e3: tow k's edges are columns 2k and 2k + 2, its centre 2k + 1.
+
+    Args:
+        mandrel: The surface.
+        path: The program.
+        lines: The program's tow lines (`towlines.path_lines`), if at hand: on a mesh, where their
+            offsets are the roller's, they are the roller line's points projected onto the surface
+            already, and are not queried again.
     """
     w, t = path.tow_width, path.tows
     v = (np.arange(2 * t + 1) - t) * 0.5 * w
     p = path.points[:, None] + v[None, :, None] * path.e3[:, None]
-    q = mandrel.query(p.reshape(-1, 3), signed=False, patches=tuple(mandrel.layup_patches))
+    point, normal = np.zeros_like(p), np.zeros_like(p)
+    ask = np.ones(p.shape[:2], bool)
+    if lines is not None and lines.normal is not None:
+        # The same offset (to the last bit) is the same tangent-plane point, projected the same way.
+        have = lines.u == v[None]
+        point[have], normal[have] = lines.end[have], lines.normal[have]
+        ask = ~have
+    if ask.any():
+        q = mandrel.query(p[ask], signed=False, patches=tuple(mandrel.layup_patches))
+        point[ask], normal[ask] = q.point, q.normal
     # Along the surface normal only: past the surface's edge there is no surface to stand off from.
-    d = np.einsum("ij,ij->i", p.reshape(-1, 3) - q.point, q.normal).reshape(len(path.points), len(v))
+    d = np.einsum("ij,ij->i", (p - point).reshape(-1, 3), normal.reshape(-1, 3)).reshape(len(p), len(v))
     return d - np.minimum(d.min(axis=1, keepdims=True), 0.0)
 
 
-def tow_roller_gaps(mandrel: Mandrel, path: ToolPath) -> np.ndarray:
-    """The largest roller gap over each tow's edges and centre, (M, T) [m]."""
-    g = roller_gaps(mandrel, path)
+def tow_roller_gaps(mandrel: Mandrel, path: ToolPath, lines: PathLines | None = None) -> np.ndarray:
+    """The largest roller gap over each tow's edges and centre, (M, T) [m] (``lines`` as `roller_gaps`)."""
+    g = roller_gaps(mandrel, path, lines)
     return np.maximum(np.maximum(g[:, 0:-1:2], g[:, 2::2]), g[:, 1::2])
 
 
-def edge_radii(mandrel: Mandrel, path: ToolPath) -> np.ndarray:
-    """Geodesic steering radius of each tow's inner (tighter) edge at every point, (M, T) [m] (inf: straight)."""
+def edge_radii(mandrel: Mandrel, path: ToolPath, lines: PathLines | None = None) -> np.ndarray:
+    """Geodesic steering radius of each tow's inner (tighter) edge at every point, (M, T) [m] (inf: straight).
+
+    Args:
+        mandrel: The surface.
+        path: The program.
+        lines: The program's tow lines (`towlines.path_lines`), if at hand (else the edges are walked).
+    """
     out = np.full((len(path.points), path.tows), np.inf)
     rules = path.rules or (PlyRules(),) * max(1, len(path.ply_angles))
     patches = tuple(mandrel.layup_patches)
+    w = path.tow_width
     for ply in np.unique(path.ply):
         idx = np.flatnonzero(path.ply == ply)
-        o = offsets(path.tows, path.tow_width, rules[min(int(ply), len(rules) - 1)].active_tows)
-        u = np.r_[o - 0.5 * path.tow_width, o[-1] + 0.5 * path.tow_width]
-        edges, _ = lateral_lines(mandrel, path.points[idx], path.frames[idx], u, step=0.5 * path.tow_width)
+        if lines is None:
+            o = offsets(path.tows, w, rules[min(int(ply), len(rules) - 1)].active_tows)
+            u = np.r_[o - 0.5 * w, o[-1] + 0.5 * w]
+            edges = offset_lines(mandrel, path.points[idx], path.frames[idx], u, step=0.5 * w).end
+        else:
+            edges = lines.edges[idx]
         normals = mandrel.query(edges.reshape(-1, 3), signed=False, patches=patches).normal.reshape(edges.shape)
-        kappa = np.zeros((len(idx), len(u)))
+        kappa = np.zeros(edges.shape[:2])
         course = path.course[idx]
         bounds = np.flatnonzero(np.diff(course)) + 1
         for c in np.split(np.arange(len(idx)), bounds):
             if len(c) < 3:
                 continue
-            for j in range(len(u)):
+            for j in range(edges.shape[1]):
                 # An offset curve along the surface runs parallel to the course: its tangent is the course's,
                 # brought into the tangent plane where the edge lies.
                 e, n = edges[c, j], normals[c, j]

@@ -26,7 +26,7 @@ import shapely
 from cell.layup import conformity, paths
 from cell.layup.paths import ToolPath
 from cell.layup.plies import PlyRules
-from cell.layup.towlines import active_mask, centrelines, lateral_lines, offsets
+from cell.layup.towlines import PathLines, active_mask, centrelines, lateral_lines, offsets, path_lines
 from cell.mandrels import Mandrel, Plate
 
 #: Where the coverage rule is 0 % or 100 %, a tow is laid where the fraction of its width inside the
@@ -184,14 +184,17 @@ def _refine(
     theta: float,
     width: float,
     polygon: shapely.Polygon | None,
+    same: np.ndarray | None = None,
 ) -> dict[tuple[int, int], float]:
     """Arc length [m] of every change of tow state between two course points, by (point i, tow k).
 
     A change at a process limit (``ok``) is put at the last point within it; a change of the boundary
     fraction is found by bisection, all at once, on the course interpolated linearly between the two
-    points (exact on a plate), to below 1e-13 m.
+    points (exact on a plate), to below 1e-13 m. ``same`` (N - 1,) marks the consecutive points on one
+    course (None: all are), so several courses are refined in one batch.
     """
-    i, k = np.nonzero(state[1:] != state[:-1])
+    change = state[1:] != state[:-1]
+    i, k = np.nonzero(change if same is None else change & same[:, None])
     out: dict[tuple[int, int], float] = {}
     limit = ok[i, k] != ok[i + 1, k]
     for a, b in zip(i[limit], k[limit], strict=True):
@@ -262,6 +265,34 @@ def _intervals(state: np.ndarray, arc: np.ndarray, refine: Callable[[int], float
     return out
 
 
+def _states(
+    mandrel: Mandrel, path: ToolPath, lines: PathLines, feasible: np.ndarray, rules: tuple[PlyRules, ...]
+) -> tuple[np.ndarray, dict[tuple[int, int], float]]:
+    """Every tow's state (M, T) at every point (inside the boundary by the coverage rule, within the process
+    limits ``feasible`` and fed) and the arc length [m] of each change of state along a course, by (point,
+    tow) (`_refine`). A ply at a time: each point's figures are its own, so one batch per ply gives the
+    same numbers as one per course, in far fewer calls.
+    """
+    w, tows = path.tow_width, path.tows
+    states = np.zeros((len(path.points), tows), bool)
+    cuts: dict[tuple[int, int], float] = {}
+    for ply in np.unique(path.ply):
+        idx = np.flatnonzero(path.ply == ply)
+        rule = rules[min(int(ply), len(rules) - 1)]
+        ply_lines = lines.rows(idx)
+        u, xy, reach = ply_lines.u, ply_lines.end[:, :, :2], ply_lines.reach()
+        polygon = _boundary(mandrel, rule)
+        theta = _threshold(rule.coverage_rule)
+        ok = feasible[idx]
+        frac = np.column_stack([_fraction(xy, u, reach, 2 * k, w, polygon) for k in range(tows)])
+        state = (frac >= theta) & ok & active_mask(tows, rule.active_tows)[None]
+        same = path.course[idx][1:] == path.course[idx][:-1]
+        found = _refine(xy, u, reach, path.arc_length[idx], frac, state, ok, theta, w, polygon, same)
+        states[idx] = state
+        cuts.update({(int(idx[i]), k): v for (i, k), v in found.items()})
+    return states, cuts
+
+
 def plan(mandrel: Mandrel, layup: paths.Layup) -> ToolPath:
     """The layup program with every tow's laid intervals (`plan_tows` without its report)."""
     return plan_tows(mandrel, layup)[0]
@@ -288,16 +319,19 @@ def layout(
         roller_compliance: Drop a tow where the roller stands off it by more than this [m]; None: never.
         steer: Drop a tow where its inner edge steers tighter than ``path.min_steering_radius``.
     """
-    w, tows = path.tow_width, path.tows
+    tows = path.tows
     steering_ok = np.ones((len(path.points), tows), bool)
     roller_ok = np.ones((len(path.points), tows), bool)
     decisions: list[dict] = []
+    # Every tow's edges and centre at every point, once: the boundary, steering and roller use them all.
+    lines = path_lines(mandrel, path)
     if steer and len(path.points):
-        steering_ok = conformity.edge_radii(mandrel, path) >= path.min_steering_radius
+        steering_ok = conformity.edge_radii(mandrel, path, lines) >= path.min_steering_radius
     if roller_compliance is not None and len(path.points):
-        roller_ok = conformity.tow_roller_gaps(mandrel, path) <= roller_compliance
+        roller_ok = conformity.tow_roller_gaps(mandrel, path, lines) <= roller_compliance
     feasible = steering_ok & roller_ok
     rules = path.rules or (PlyRules(),) * len(path.ply_angles)
+    states, cuts = _states(mandrel, path, lines, feasible, rules)
     events: list[TowEvent] = []
     short: list[TowPiece] = []
     bridged: list[TowPiece] = []
@@ -306,16 +340,8 @@ def layout(
     for sel in path.courses():
         ply = int(path.ply[sel[0]])
         rule = rules[min(ply, len(rules) - 1)]
-        o = offsets(tows, w, rule.active_tows)
-        u = np.r_[o - 0.5 * w, o[-1] + 0.5 * w]
-        u = np.sort(np.r_[u, o])  # edges and centres: tow k spans u[2k] .. u[2k + 2]
-        pts, fr, arc = path.points[sel], path.frames[sel], path.arc_length[sel]
-        lines, reach = lateral_lines(mandrel, pts, fr, u, step=0.5 * w)
-        polygon = _boundary(mandrel, rule)
-        xy = lines[:, :, :2]
-        theta = _threshold(rule.coverage_rule)
+        arc = path.arc_length[sel]
         fed = active_mask(tows, rule.active_tows)
-        ok = feasible[sel]
         for reason, mask in (("steering", steering_ok[sel]), ("roller conformity", roller_ok[sel])):
             lost = fed & ~mask.all(axis=0)
             if lost.any():
@@ -328,9 +354,7 @@ def layout(
                         "points": int((~mask[:, lost]).sum()),
                     }
                 )
-        frac = np.column_stack([_fraction(xy, u, reach, 2 * k, w, polygon) for k in range(tows)])
-        state = (frac >= theta) & ok & fed[None]
-        cuts = _refine(xy, u, reach, arc, frac, state, ok, theta, w, polygon)
+        state = states[sel]
         per_tow: list[list[tuple[float, float]]] = []
         for k in range(tows):
             if not fed[k]:
@@ -338,7 +362,7 @@ def layout(
                 continue
 
             def cut_at(i: int, k: int = k) -> float:
-                return cuts[(i, k)]
+                return cuts[(int(sel[i]), k)]
 
             iv = _intervals(state[:, k], arc, cut_at)
             # Gaps shorter than the minimum gap length are laid over; then pieces shorter than the
