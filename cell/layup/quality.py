@@ -30,7 +30,7 @@ import numpy as np
 import shapely
 from scipy.spatial import cKDTree
 
-from cell.layup import conformity, tows
+from cell.layup import conformity, towlines, tows
 from cell.layup.conformity import edge_radii, roller_gaps
 from cell.layup.paths import ToolPath
 from cell.layup.plies import PlyRules
@@ -100,6 +100,8 @@ class TowQuality:
         reference: What the reference direction is, for this pattern.
         decisions: What the tow planner changed to keep within the process limits.
         min_laid_length: The shortest laid tow piece [m] (inf: none laid).
+        sheet: The surface maps the coverage, gap and overlap figures are measured on (`Sheet`), for the
+            defect maps (not part of `as_dict`).
     """
 
     plies: tuple[PlyTowQuality, ...]
@@ -129,6 +131,7 @@ class TowQuality:
     roller_at: Where | None = None
     decisions: tuple[dict, ...] = field(default_factory=tuple)
     min_laid_length: float = np.inf
+    sheet: Sheet | None = field(default=None, compare=False, repr=False)
 
     def as_dict(self) -> dict:
         """JSON-ready figures: mm, mm^2, percent, degrees."""
@@ -267,18 +270,22 @@ def _layers(
         dist, j = dist[:, None], j[:, None]
     ok = np.isfinite(dist)
     jj = np.where(ok, j, 0)
-    r = samples[:, None] - seg["a"][jj]
-    along = np.einsum("nki,nki->nk", r, seg["d"][jj])
-    nn = seg["n"][jj]
-    e = np.cross(nn, seg["d"][jj])
-    across = np.abs(np.einsum("nki,nki->nk", r, e))
-    off = np.abs(np.einsum("nki,nki->nk", r, nn))
-    facing = np.einsum("ni,nki->nk", normals, nn) > 0.5
-    turn = np.minimum(seg["turn"][jj], 0.5)
+    # Only the pairs within reach (a few percent of them) are measured.
+    rows, cols = np.nonzero(ok)
+    jv = j[rows, cols]
+    r = samples[rows] - seg["a"][jv]
+    d, nn = seg["d"][jv], seg["n"][jv]
+    along = np.einsum("ij,ij->i", r, d)
+    across = np.abs(np.einsum("ij,ij->i", r, np.cross(nn, d)))
+    off = np.abs(np.einsum("ij,ij->i", r, nn))
+    facing = np.einsum("ij,ij->i", normals[rows], nn) > 0.5
+    turn = np.minimum(seg["turn"][jv], 0.5)
     wedge = 0.5 * width * np.tan(turn) + 1e-12
-    base = ok & facing & (along >= -wedge) & (along <= seg["length"][jj] + wedge) & (off < 0.25 * width)
-    inc = base & (across <= 0.5 * width + 1e-9 + 0.25 * seg["length"][jj] * turn)
-    stc = base & (across < 0.5 * width - 1e-9)
+    length = seg["length"][jv]
+    base = facing & (along >= -wedge) & (along <= length + wedge) & (off < 0.25 * width)
+    inc, stc = np.zeros(ok.shape, bool), np.zeros(ok.shape, bool)
+    inc[rows, cols] = base & (across <= 0.5 * width + 1e-9 + 0.25 * length * turn)
+    stc[rows, cols] = base & (across < 0.5 * width - 1e-9)
     # A layer is one pass of one tow: segments of one course and tow at arc lengths within two tow widths
     # of each other are the same pass.
     key = path.course[seg["point"][jj]] * (path.tows + 1) + seg["tow"][jj]
@@ -349,7 +356,11 @@ def _thin(samples: LayupSamples, spacing: float) -> LayupSamples:
     """One sample per cubic cell of ``spacing`` (its first), carrying the cell's area: a mesh's long thin
     triangles are subdivided to their longest edge, so they are sampled far more densely across."""
     cell = np.floor(samples.point / spacing).astype(np.int64)
-    _, first, inverse = np.unique(cell, axis=0, return_index=True, return_inverse=True)
+    # One integer per cell, in the cells' lexicographic (x, y, z) order: np.unique on rows (axis=0) gives
+    # the same cells, first samples and order, but sorts the rows as records, some 20x slower.
+    cell -= cell.min(axis=0, initial=0)
+    key = np.ravel_multi_index(cell.T, tuple(cell.max(axis=0, initial=0) + 1))
+    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
     area = np.bincount(inverse.ravel(), weights=samples.area, minlength=len(first))
     return LayupSamples(samples.point[first], samples.normal[first], area, samples.patch[first])
 
@@ -406,7 +417,8 @@ def tow_quality(
         roller_compliance: The largest roller gap the roller closes [m].
         spacing: Surface sample spacing [m] (default a quarter of the tow width).
     """
-    lines = tows.centrelines(mandrel, path)
+    tow_lines = towlines.path_lines(mandrel, path)  # every tow's edges and centres, once
+    lines = tow_lines.centres
     sh = sheet(mandrel, path, lines, spacing)
     rules = path.rules or (PlyRules(),) * max(1, len(path.ply_angles))
     plies = []
@@ -420,7 +432,7 @@ def tow_quality(
         edge = _edge_distance(mandrel, pts, rule, sh.spacing)
         g, gi = _widest(gap, inside & (layers > 0), pts, edge, sh.spacing)
         o, oi = _widest(over, inside & (strict < 2), pts, edge, sh.spacing)
-        off_edge = _off_edge_area(mandrel, path, lines, int(ply), rule)
+        off_edge = _off_edge_area(mandrel, path, tow_lines, int(ply), rule)
         total = float(area[inside].sum())
         plies.append(
             PlyTowQuality(
@@ -441,9 +453,9 @@ def tow_quality(
         report = _recount(path)
     counts = report.counts(path.tows)
     on = _laid_points(path)
-    radius = edge_radii(mandrel, path)
+    radius = edge_radii(mandrel, path, tow_lines)
     r_laid = np.where(on, radius, np.inf)
-    tow_gap = conformity.tow_roller_gaps(mandrel, path)  # (M, T): edges and centre
+    tow_gap = conformity.tow_roller_gaps(mandrel, path, tow_lines)  # (M, T): edges and centre
     g_laid = np.where(on, tow_gap, 0.0)
     has = np.all(np.isfinite(path.nominal), axis=1)
     dev = np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", path.e1[has], path.nominal[has])), 0, 1))
@@ -484,6 +496,7 @@ def tow_quality(
         roller_at=at(int(np.argmax(g_laid))) if g_laid.max(initial=0.0) > 0 else None,
         decisions=tuple(notes.get("decisions", ())),
         min_laid_length=_shortest_piece(path),
+        sheet=sh,
     )
 
 
@@ -496,29 +509,33 @@ def _laid_points(path: ToolPath) -> np.ndarray:
     return on
 
 
-def _off_edge_area(mandrel: Mandrel, path: ToolPath, lines: np.ndarray, ply: int, rule: PlyRules) -> float:
-    """Tow area laid past the edge of the layup surface [m^2] (the tow width beyond the surface's reach)."""
+def _off_edge_area(mandrel: Mandrel, path: ToolPath, lines: towlines.PathLines, ply: int, rule: PlyRules) -> float:
+    """Tow area laid past the edge of the layup surface [m^2] (the tow width beyond the surface's reach,
+    seen by the tow edges of ``lines``)."""
     assert path.tow_on is not None  # `ToolPath.__post_init__` sets it
     if isinstance(mandrel, Plate):
         outline = shapely.box(-mandrel.length / 2, -mandrel.width / 2, mandrel.length / 2, mandrel.width / 2)
-        area = 0.0
         o = tows.offsets(path.tows, path.tow_width, rule.active_tows)
+        starts, tow = [], []
         for sel in path.courses():
             if path.ply[sel[0]] != ply:
                 continue
-            for k in range(path.tows):
-                for i in np.flatnonzero(path.tow_on[sel[:-1], k]):
-                    a, b = path.points[sel[i]], path.points[sel[i + 1]]
-                    h = 0.5 * path.tow_width * path.e3[sel[i]]
-                    c0, c1 = a + o[k] * path.e3[sel[i]], b + o[k] * path.e3[sel[i]]
-                    rect = shapely.Polygon([(c0 - h)[:2], (c1 - h)[:2], (c1 + h)[:2], (c0 + h)[:2]])
-                    area += rect.area - shapely.intersection(rect, outline).area
-        return area
+            k, i = np.nonzero(path.tow_on[sel[:-1]].T)  # tow by tow, each along the course
+            starts.append(sel[i])
+            tow.append(k)
+        if not starts:
+            return 0.0
+        i, k = np.concatenate(starts), np.concatenate(tow)
+        e3 = path.e3[i]
+        h = 0.5 * path.tow_width * e3
+        c0, c1 = path.points[i] + o[k, None] * e3, path.points[i + 1] + o[k, None] * e3
+        rect = shapely.polygons(np.stack([(c0 - h)[:, :2], (c1 - h)[:, :2], (c1 + h)[:, :2], (c0 + h)[:, :2]], axis=1))
+        past = shapely.area(rect) - shapely.area(shapely.intersection(rect, outline))
+        return float(np.cumsum(past)[-1]) if len(past) else 0.0  # summed in order, as one by one
     w = path.tow_width
     idx = np.flatnonzero(path.ply == ply)
     o = tows.offsets(path.tows, w, rule.active_tows)
-    u = np.r_[o - 0.5 * w, o[-1] + 0.5 * w]
-    _, reach = tows.lateral_lines(mandrel, path.points[idx], path.frames[idx], u, step=0.5 * w)
+    reach = lines.rows(idx, slice(0, None, 2)).reach()  # the edges' columns
     lo = np.clip(-reach[:, [0]], o - 0.5 * w, o + 0.5 * w)
     hi = np.clip(reach[:, [1]], o - 0.5 * w, o + 0.5 * w)
     hanging = w - np.maximum(hi - lo, 0.0)  # (n, T) tow width past the edge

@@ -19,6 +19,7 @@ from scipy.spatial.transform import Rotation
 
 from cell.figures import figure, save_png
 from cell.layup import paths, towlines
+from cell.layup.quality import Sheet
 from cell.layup.quality import sheet as quality_sheet
 from cell.mandrels import Mandrel, MeshMandrel
 
@@ -274,10 +275,16 @@ def _axes_mm(ax: Any) -> None:
     ax.view_init(elev=35, azim=-60)
 
 
-def defect_maps(planned: paths.ToolPath, mandrel: Any, folder: Path) -> list[Path]:
+def defect_maps(planned: paths.ToolPath, mandrel: Any, folder: Path, sheet: Sheet | None = None) -> list[Path]:
     """Per ply, the laid tows' defects on the surface projected along the chuck axis (the mandrel x-y):
     gaps red, overlaps (self-overlap included) blue, material outside the ply boundary grey, one layer pale;
     the ply boundary drawn in black. The maps are those `cell.layup.quality.tow_quality` measures.
+
+    Args:
+        planned: The program.
+        mandrel: Its mandrel.
+        folder: Where the PNGs go.
+        sheet: The maps of ``planned`` if at hand (`TowQuality.sheet`); None computes them.
 
     Returns:
         The PNGs written, `DEFECT_MAP` per ply.
@@ -285,7 +292,8 @@ def defect_maps(planned: paths.ToolPath, mandrel: Any, folder: Path) -> list[Pat
     out: list[Path] = []
     if not len(planned.points):
         return out
-    sheet = quality_sheet(mandrel, planned, towlines.centrelines(mandrel, planned))
+    if sheet is None:
+        sheet = quality_sheet(mandrel, planned, towlines.centrelines(mandrel, planned))
     cmap = ListedColormap(DEFECT_COLOURS)
     rules = planned.rules
     for ply in np.unique(sheet.ply):
@@ -324,9 +332,11 @@ def write_all(
     planned: paths.ToolPath,
     mandrel: Mandrel,
     tolerances: dict[str, float] | None = None,
+    sheet: Sheet | None = None,
 ) -> list[Path]:
-    """Write every figure of `FIGURES` into `folder` (created if needed). Returns the files."""
+    """Write every figure of `FIGURES` into `folder` (created if needed), and the defect maps (of ``sheet``
+    if given, as `defect_maps`). Returns the files."""
     folder.mkdir(parents=True, exist_ok=True)
     a, b, c, d = (folder / f for f in FIGURES)
     figures = [arm_joints(log, a), platform_joints(log, b), errors(log, c, tolerances), layup(log, planned, mandrel, d)]
-    return figures + defect_maps(planned, mandrel, folder)
+    return figures + defect_maps(planned, mandrel, folder, sheet)

@@ -26,6 +26,7 @@ import numpy as np
 from cell import __version__
 from cell.errors import ConfigError, ModelError
 from cell.layup.paths import ToolPath, quality
+from cell.layup.quality import Sheet
 from cell.output import MANIFEST, file_digest, read_manifest
 from cell.sim.workcell import compile_cell
 from cell.study import pipeline, scenario
@@ -245,8 +246,9 @@ def write_views(
     imageio.imwrite(path, np.concatenate(images, axis=1), format="PNG")
 
 
-def write_plots(folder: str | Path, sc: Scenario) -> list[Path]:
-    """Write `plots/*.png` from the folder's log and path (nothing when the run was not simulated)."""
+def write_plots(folder: str | Path, sc: Scenario, sheet: Sheet | None = None) -> list[Path]:
+    """Write `plots/*.png` from the folder's log and path (nothing when the run was not simulated); the
+    defect maps from ``sheet`` when given (the run's `TowQuality.sheet`), else measured again."""
     folder = Path(folder)
     if not (folder / "log.npz").is_file():
         return []
@@ -263,7 +265,7 @@ def write_plots(folder: str | Path, sc: Scenario) -> list[Path]:
     tmp = out.with_name(f".{PLOTS}.partial")
     tmp.mkdir(exist_ok=True)
     try:
-        written = plots.write_all(tmp, log, planned, sc.mandrel, bounds)
+        written = plots.write_all(tmp, log, planned, sc.mandrel, bounds, sheet)
         out.mkdir(exist_ok=True)
         for p in written:
             os.replace(p, out / p.name)
@@ -287,11 +289,12 @@ def laid_quality(folder: str | Path, sc: Scenario) -> dict | None:
     return quality(laid, sc.mandrel).as_dict()
 
 
-def write_report(folder: str | Path, sc: Scenario | None = None) -> Path:
-    """Write the figures and `report.html` of a results folder (the video is referenced if present)."""
+def write_report(folder: str | Path, sc: Scenario | None = None, sheet: Sheet | None = None) -> Path:
+    """Write the figures and `report.html` of a results folder (the video is referenced if present);
+    ``sheet`` as `write_plots`."""
     folder = Path(folder)
     sc = sc or load(folder)
-    write_plots(folder, sc)
+    write_plots(folder, sc, sheet)
     # --- the interactive 3-D replay (cell.viz.replay) ---
     viewer = replay.section(replay.build(folder, sc)) if (folder / "log.npz").is_file() else None
     with replacing(folder / REPORT) as tmp:
@@ -314,7 +317,8 @@ def write_media(
     folder = Path(folder)
     if video and outcome.log is not None:
         render_video(folder, outcome.scenario, progress=progress)
-    write_report(folder, outcome.scenario)
+    # The defect maps are the maps the summary's tow quality measured: computed once, handed on.
+    write_report(folder, outcome.scenario, outcome.summary.tow_quality.sheet)
 
 
 # ---------------------------------------------------------------------------------------------------------

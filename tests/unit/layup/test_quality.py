@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
+import pytest
 
 from cell.layup import tows
 from cell.layup.paths import Layup, ToolPath
+from cell.layup.plies import PlyRules
 from cell.layup.quality import edge_radii, roller_gaps, sheet, tow_quality
 from cell.mandrels import Bowl, Plate
 from cell.resources import scenarios_path
@@ -95,3 +98,21 @@ def test_planner_drops_the_tows_past_the_limits_and_says_so() -> None:
     reasons = {d["decision"] for d in report.decisions}
     assert any("steering" in r for r in reasons) and any("roller" in r for r in reasons)
     assert q.coverage < laid.coverage  # the price: the dropped tows leave gaps, which the verdict sees
+
+
+def test_the_summary_hands_the_defect_maps_the_sheet_they_would_measure(tmp_path: Path) -> None:
+    # `cell run` draws the defect maps from the sheet its tow quality measured (`TowQuality.sheet`), not
+    # from a second measurement on the saved path: the two are the same numbers.
+    plate = Plate(length=0.1, width=0.1, thickness=0.01)
+    rule = PlyRules(boundary=np.array([[-0.03, -0.03], [0.03, -0.03], [0.0, 0.03]]), coverage_rule=0.0)
+    path = tows.plan(plate, Layup(tow_width=TOW, tows=4, plies=(np.pi / 4,), rules=(rule,)))
+    q = tow_quality(plate, path)
+    saved = ToolPath.load(path.save(tmp_path / "path.npz"))
+    again = sheet(plate, saved, tows.centrelines(plate, saved))
+    assert q.sheet is not None
+    for name in ("samples", "ply", "area", "inside", "layers", "strict", "spacing"):
+        np.testing.assert_array_equal(getattr(q.sheet, name), getattr(again, name))
+    # The sheet is what the coverage is measured on.
+    inside = q.sheet.inside & (q.sheet.ply == 0)
+    covered = q.sheet.area[inside & (q.sheet.layers > 0)].sum() / q.sheet.area[inside].sum()
+    assert covered == pytest.approx(q.plies[0].coverage, rel=1e-12)
