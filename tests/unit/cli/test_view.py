@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
+import ast
 from pathlib import Path
 
 import pytest
 
+import cell
 from cell.cli import app
 
 
@@ -15,11 +15,30 @@ def test_view_is_registered() -> None:
     assert "cell.cli.view" in app.COMMANDS
 
 
-def test_building_the_cli_does_not_import_viser() -> None:
-    # In a fresh interpreter: this one may have imported viser for another test.
-    code = "import sys, cell.cli.app as a; a.build_parser(); print('viser' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60)
-    assert out.stdout.strip() == "False"
+def _run_at_import(node: ast.AST) -> list[ast.AST]:
+    """The statements under ``node`` that run when its module is imported: not in a function body, not
+    under ``if TYPE_CHECKING``."""
+    out: list[ast.AST] = []
+    for child in ast.iter_child_nodes(node):
+        if isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda):
+            continue
+        if isinstance(child, ast.If) and ast.unparse(child.test) == "TYPE_CHECKING":
+            continue
+        out += [child, *_run_at_import(child)]
+    return out
+
+
+def test_viser_is_imported_only_inside_functions() -> None:
+    # viser is heavy and only `cell view` serves it: importing any module of `cell` (every command builds
+    # its parser from all of them) does not import it.
+    for file in Path(cell.__file__).parent.rglob("*.py"):
+        text = file.read_text(encoding="utf-8")
+        if "viser" not in text:
+            continue
+        for node in _run_at_import(ast.parse(text)):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            names += [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            assert not any(n.split(".")[0] == "viser" for n in names), file
 
 
 @pytest.mark.parametrize(
