@@ -284,7 +284,10 @@ def _states(
         polygon = _boundary(mandrel, rule)
         theta = _threshold(rule.coverage_rule)
         ok = feasible[idx]
-        frac = np.column_stack([_fraction(xy, u, reach, 2 * k, w, polygon) for k in range(tows)])
+        # All tows in one call: row n * T + k is tow k at point n.
+        lo = np.tile(2 * np.arange(tows), len(idx))
+        frac = _fraction(np.repeat(xy, tows, axis=0), u, np.repeat(reach, tows, axis=0), lo, w, polygon)
+        frac = frac.reshape(len(idx), tows)
         state = (frac >= theta) & ok & active_mask(tows, rule.active_tows)[None]
         same = path.course[idx][1:] == path.course[idx][:-1]
         found = _refine(xy, u, reach, path.arc_length[idx], frac, state, ok, theta, w, polygon, same)
