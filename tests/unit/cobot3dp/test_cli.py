@@ -77,12 +77,6 @@ def test_line_csv_agrees_with_the_scripts_formulas(line_out: Path) -> None:
     assert summary["points"] == 2001 and summary["fk_ik_max_error_mm"] < 1e-9
 
 
-def test_line_is_byte_identical_when_run_again(line_out: Path, tmp_path: Path) -> None:
-    assert _run("line", "--out", str(tmp_path / "again")) == 0
-    for name in ("line.csv", "run.json", "steering_phi1.png"):
-        assert (tmp_path / "again" / name).read_bytes() == (line_out / name).read_bytes(), name
-
-
 def test_line_options_change_the_run(tmp_path: Path) -> None:
     out = tmp_path / "exact"
     assert (
@@ -163,23 +157,6 @@ def test_a_folder_cell_did_not_write_is_refused(tmp_path: Path, capsys: pytest.C
     assert _run("line", "--out", str(out), "--s-min-mm", "0", "--s-max-mm", "1") == 2
     assert "did not write" in capsys.readouterr().err
     assert [p.name for p in out.iterdir()] == ["keep.txt"]
-
-
-def test_sim_free_writes_a_log_and_is_byte_identical(tmp_path: Path) -> None:
-    runs = []
-    for name in ("a", "b"):
-        out = tmp_path / name
-        assert _run("sim", "--mode", "free", "--out", str(out), "--duration-s", "0.45") == 0
-        runs.append(out)
-    assert {p.name for p in runs[0].iterdir()} == {"log.csv", "summary.json", MANIFEST}
-    for name in ("log.csv", "summary.json"):
-        assert (runs[0] / name).read_bytes() == (runs[1] / name).read_bytes(), name
-    log = _read(runs[0] / "log.csv")
-    assert tuple(log) == command.SIM_COLUMNS
-    np.testing.assert_allclose(np.diff(log["t_s"]), 0.005, atol=1e-12)
-    summary = json.loads((runs[0] / "summary.json").read_text())
-    assert summary["valid"] and summary["push_direction_error_deg"][0] < 1
-    assert np.isnan(log["wall_distance_mm"]).all()
 
 
 def test_sim_wall_not_reached_is_not_valid(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

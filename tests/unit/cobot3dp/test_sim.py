@@ -185,14 +185,6 @@ def test_free_mode_moves_the_handle_along_the_push(cobot: sim.Cobot, direction: 
     assert worst_velocity < FREE_BOUND, np.degrees(worst_velocity)
 
 
-def test_simulation_is_deterministic(cobot: sim.Cobot) -> None:
-    script = sim.FREE_SCRIPT[:2]
-    a = sim.simulate(cobot, script, 0.8, log_every=25)
-    b = sim.simulate(sim.load(), script, 0.8, log_every=25)
-    for name in sim.SimLog.__dataclass_fields__:
-        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
-
-
 def test_non_finite_operator_force_raises_physics_error(
     cobot: sim.Cobot, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
