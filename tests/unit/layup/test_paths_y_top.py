@@ -57,7 +57,8 @@ def test_every_point_lies_on_the_y_with_e2_its_normal_and_e1_along_the_course(to
 @pytest.mark.parametrize("tilt_deg", [30.0, 60.0])
 def test_normals_stay_within_the_tilt_limit_and_lanes_are_one_course_width_apart(tilt_deg, top) -> None:
     layup = Layup(tows=2, pattern="top", max_tilt=np.radians(tilt_deg))
-    path = top if layup == LAYUP else plan(Y, layup)  # 60 deg is the default: the module's plan
+    # 60 deg is the default: the module's plan (a Layup's == is False even for equal fields: compare the tilt)
+    path = top if layup.max_tilt == LAYUP.max_tilt else plan(Y, layup)
     assert np.all(path.e2[:, 2] >= np.cos(np.radians(tilt_deg)) - 1e-12)
     branch = path.motion == Motion.ARM
     psi = np.zeros(branch.sum())
