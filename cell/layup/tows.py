@@ -136,30 +136,30 @@ def _fraction(
         width: Tow width [m].
         polygon: The ply boundary, or None (the whole surface).
     """
-    total = np.zeros(len(xy))
     rows = np.arange(len(xy))
     lo = np.broadcast_to(np.asarray(lo), rows.shape)
-    for j in (lo, lo + 1):
-        ua, ub = u[j], u[j + 1]
-        a = np.clip(-reach[:, 0], ua, ub)
-        b = np.clip(reach[:, 1], ua, ub)
-        span = np.maximum(b - a, 0.0)
-        if polygon is None:
-            total += span
-            continue
-        ta, tb = (a - ua) / (ub - ua), (b - ua) / (ub - ua)
-        x0, x1 = xy[rows, j], xy[rows, j + 1]
-        pa = x0 + ta[:, None] * (x1 - x0)
-        pb = x0 + tb[:, None] * (x1 - x0)
-        seg = np.linalg.norm(pb - pa, axis=1)
-        inside = np.zeros(len(xy))
-        long = seg > 1e-12
-        if long.any():
-            lines = shapely.linestrings(np.stack([pa[long], pb[long]], axis=1))
-            inside[long] = shapely.length(shapely.intersection(lines, polygon)) / seg[long]
-        mid = 0.5 * (pa[~long] + pb[~long])
-        inside[~long] = shapely.contains_xy(polygon, mid[:, 0], mid[:, 1]) if len(mid) else 0.0
-        total += span * inside
+    # The tow's two halves (lateral points lo to lo + 1 and lo + 1 to lo + 2) side by side: (2, N).
+    j = np.stack([lo, lo + 1])
+    ua, ub = u[j], u[j + 1]
+    a = np.clip(-reach[:, 0], ua, ub)
+    b = np.clip(reach[:, 1], ua, ub)
+    span = np.maximum(b - a, 0.0)
+    if polygon is None:
+        return (span[0] + span[1]) / width
+    ta, tb = (a - ua) / (ub - ua), (b - ua) / (ub - ua)
+    x0, x1 = xy[rows, j], xy[rows, j + 1]
+    pa = x0 + ta[..., None] * (x1 - x0)
+    pb = x0 + tb[..., None] * (x1 - x0)
+    seg = np.linalg.norm(pb - pa, axis=-1)
+    inside = np.zeros(j.shape)
+    long = seg > 1e-12
+    if long.any():
+        lines = shapely.linestrings(np.stack([pa[long], pb[long]], axis=1))
+        inside[long] = shapely.length(shapely.intersection(lines, polygon)) / seg[long]
+    mid = 0.5 * (pa[~long] + pb[~long])
+    inside[~long] = shapely.contains_xy(polygon, mid[:, 0], mid[:, 1]) if len(mid) else 0.0
+    part = span * inside
+    total = part[0] + part[1]
     return total / width
 
 
@@ -270,15 +270,18 @@ def _states(
 ) -> tuple[np.ndarray, dict[tuple[int, int], float]]:
     """Every tow's state (M, T) at every point (inside the boundary by the coverage rule, within the process
     limits ``feasible`` and fed) and the arc length [m] of each change of state along a course, by (point,
-    tow) (`_refine`). A ply at a time: each point's figures are its own, so one batch per ply gives the
-    same numbers as one per course, in far fewer calls.
+    tow) (`_refine`). The plies that share their rules (the same `PlyRules`) at a time: each point's figures
+    are its own, so one batch gives the same numbers as one per course, in far fewer calls.
     """
     w, tows = path.tow_width, path.tows
     states = np.zeros((len(path.points), tows), bool)
     cuts: dict[tuple[int, int], float] = {}
+    groups: dict[int, tuple[PlyRules, list[int]]] = {}
     for ply in np.unique(path.ply):
-        idx = np.flatnonzero(path.ply == ply)
         rule = rules[min(int(ply), len(rules) - 1)]
+        groups.setdefault(id(rule), (rule, []))[1].append(int(ply))
+    for rule, plies in groups.values():
+        idx = np.flatnonzero(np.isin(path.ply, plies))
         ply_lines = lines.rows(idx)
         u, xy, reach = ply_lines.u, ply_lines.end[:, :, :2], ply_lines.reach()
         polygon = _boundary(mandrel, rule)
@@ -289,7 +292,7 @@ def _states(
         frac = _fraction(np.repeat(xy, tows, axis=0), u, np.repeat(reach, tows, axis=0), lo, w, polygon)
         frac = frac.reshape(len(idx), tows)
         state = (frac >= theta) & ok & active_mask(tows, rule.active_tows)[None]
-        same = path.course[idx][1:] == path.course[idx][:-1]
+        same = (np.diff(idx) == 1) & (path.course[idx][1:] == path.course[idx][:-1])  # as `ToolPath.courses`
         found = _refine(xy, u, reach, path.arc_length[idx], frac, state, ok, theta, w, polygon, same)
         states[idx] = state
         cuts.update({(int(idx[i]), k): v for (i, k), v in found.items()})

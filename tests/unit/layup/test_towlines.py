@@ -91,3 +91,16 @@ def test_tow_events_are_the_edges_of_the_tow_states() -> None:
             for a, b in s:
                 expected |= (mid > a) & (mid < b)
             np.testing.assert_array_equal(path.tow_on[sel[:-1], k], expected)
+
+
+def test_plies_sharing_their_rules_are_laid_as_plies_with_their_own() -> None:
+    # Plies with the same `PlyRules` are planned in one batch; equal rules of their own, one batch each.
+    plate = Plate(length=0.12, width=0.12, thickness=0.01)
+    square = np.array([[-0.03, -0.03], [0.03, -0.03], [0.03, 0.03], [-0.03, 0.03]])
+    rule = PlyRules(boundary=square, coverage_rule=0.0)
+    plies = (0.0, 0.7)
+    shared = tows.plan_tows(plate, Layup(tow_width=TOW, tows=T, plies=plies, rules=(rule,) * 2))
+    own = tows.plan_tows(plate, Layup(tow_width=TOW, tows=T, plies=plies, rules=tuple(replace(rule) for _ in plies)))
+    assert shared[1].events == own[1].events and len(shared[1].events) > 0
+    np.testing.assert_array_equal(shared[0].tow_on, own[0].tow_on)
+    np.testing.assert_array_equal(shared[0].points, own[0].points)
