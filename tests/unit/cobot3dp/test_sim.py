@@ -177,7 +177,12 @@ def _directions() -> list[np.ndarray]:
     return out
 
 
-@pytest.mark.parametrize("direction", _directions(), ids=lambda d: np.array2string(d, precision=2))
+#: The directions the fast tier pushes along (the diagonal, straight down, a random one); the other seven
+#: of `_directions` are pushed in tests/integration/test_cobot3dp_free_mode.py.
+FAST = (0, 6, 7)
+
+
+@pytest.mark.parametrize("direction", [_directions()[i] for i in FAST], ids=lambda d: np.array2string(d, precision=2))
 def test_free_mode_moves_the_handle_along_the_push(cobot: sim.Cobot, direction: np.ndarray) -> None:
     error, worst_velocity, travel = _free_push(cobot, direction)
     assert travel > 5e-3
