@@ -27,7 +27,7 @@ from scipy.spatial import cKDTree
 from cell.layup import conformity, paths
 from cell.layup.paths import ToolPath
 from cell.layup.plies import PlyRules
-from cell.layup.towlines import active_mask, centrelines, lateral_lines, offsets
+from cell.layup.towlines import PathLines, active_mask, centrelines, lateral_lines, offsets, path_lines
 from cell.mandrels import Mandrel, Plate
 
 #: Where the coverage rule is 0 % or 100 %, a tow is laid where the fraction of its width inside the
@@ -137,30 +137,30 @@ def _fraction(
         width: Tow width [m].
         polygon: The ply boundary, or None (the whole surface).
     """
-    total = np.zeros(len(xy))
     rows = np.arange(len(xy))
     lo = np.broadcast_to(np.asarray(lo), rows.shape)
-    for j in (lo, lo + 1):
-        ua, ub = u[j], u[j + 1]
-        a = np.clip(-reach[:, 0], ua, ub)
-        b = np.clip(reach[:, 1], ua, ub)
-        span = np.maximum(b - a, 0.0)
-        if polygon is None:
-            total += span
-            continue
-        ta, tb = (a - ua) / (ub - ua), (b - ua) / (ub - ua)
-        x0, x1 = xy[rows, j], xy[rows, j + 1]
-        pa = x0 + ta[:, None] * (x1 - x0)
-        pb = x0 + tb[:, None] * (x1 - x0)
-        seg = np.linalg.norm(pb - pa, axis=1)
-        inside = np.zeros(len(xy))
-        long = seg > 1e-12
-        if long.any():
-            lines = shapely.linestrings(np.stack([pa[long], pb[long]], axis=1))
-            inside[long] = shapely.length(shapely.intersection(lines, polygon)) / seg[long]
-        mid = 0.5 * (pa[~long] + pb[~long])
-        inside[~long] = shapely.contains_xy(polygon, mid[:, 0], mid[:, 1]) if len(mid) else 0.0
-        total += span * inside
+    # The tow's two halves (lateral points lo to lo + 1 and lo + 1 to lo + 2) side by side: (2, N).
+    j = np.stack([lo, lo + 1])
+    ua, ub = u[j], u[j + 1]
+    a = np.clip(-reach[:, 0], ua, ub)
+    b = np.clip(reach[:, 1], ua, ub)
+    span = np.maximum(b - a, 0.0)
+    if polygon is None:
+        return (span[0] + span[1]) / width
+    ta, tb = (a - ua) / (ub - ua), (b - ua) / (ub - ua)
+    x0, x1 = xy[rows, j], xy[rows, j + 1]
+    pa = x0 + ta[..., None] * (x1 - x0)
+    pb = x0 + tb[..., None] * (x1 - x0)
+    seg = np.linalg.norm(pb - pa, axis=-1)
+    inside = np.zeros(j.shape)
+    long = seg > 1e-12
+    if long.any():
+        lines = shapely.linestrings(np.stack([pa[long], pb[long]], axis=1))
+        inside[long] = shapely.length(shapely.intersection(lines, polygon)) / seg[long]
+    mid = 0.5 * (pa[~long] + pb[~long])
+    inside[~long] = shapely.contains_xy(polygon, mid[:, 0], mid[:, 1]) if len(mid) else 0.0
+    part = span * inside
+    total = part[0] + part[1]
     return total / width
 
 
@@ -185,14 +185,17 @@ def _refine(
     theta: float,
     width: float,
     polygon: shapely.Polygon | None,
+    same: np.ndarray | None = None,
 ) -> dict[tuple[int, int], float]:
     """Arc length [m] of every change of tow state between two course points, by (point i, tow k).
 
     A change at a process limit (``ok``) is put at the last point within it; a change of the boundary
     fraction is found by bisection, all at once, on the course interpolated linearly between the two
-    points (exact on a plate), to below 1e-13 m.
+    points (exact on a plate), to below 1e-13 m. ``same`` (N - 1,) marks the consecutive points on one
+    course (None: all are), so several courses are refined in one batch.
     """
-    i, k = np.nonzero(state[1:] != state[:-1])
+    change = state[1:] != state[:-1]
+    i, k = np.nonzero(change if same is None else change & same[:, None])
     out: dict[tuple[int, int], float] = {}
     limit = ok[i, k] != ok[i + 1, k]
     for a, b in zip(i[limit], k[limit], strict=True):
@@ -462,6 +465,40 @@ def _walk_each(mandrel: Mandrel, start: np.ndarray, frames: np.ndarray, u: np.nd
     return paths.walk(mandrel, start, direction, np.abs(u), tuple(mandrel.layup_patches), step=step).end
 
 
+def _states(
+    mandrel: Mandrel, path: ToolPath, lines: PathLines, feasible: np.ndarray, rules: tuple[PlyRules, ...]
+) -> tuple[np.ndarray, dict[tuple[int, int], float]]:
+    """Every tow's state (M, T) at every point (inside the boundary by the coverage rule, within the process
+    limits ``feasible`` and fed) and the arc length [m] of each change of state along a course, by (point,
+    tow) (`_refine`). The plies that share their rules (the same `PlyRules`) at a time: each point's figures
+    are its own, so one batch gives the same numbers as one per course, in far fewer calls.
+    """
+    w, tows = path.tow_width, path.tows
+    states = np.zeros((len(path.points), tows), bool)
+    cuts: dict[tuple[int, int], float] = {}
+    groups: dict[int, tuple[PlyRules, list[int]]] = {}
+    for ply in np.unique(path.ply):
+        rule = rules[min(int(ply), len(rules) - 1)]
+        groups.setdefault(id(rule), (rule, []))[1].append(int(ply))
+    for rule, plies in groups.values():
+        idx = np.flatnonzero(np.isin(path.ply, plies))
+        ply_lines = lines.rows(idx)
+        u, xy, reach = ply_lines.u, ply_lines.end[:, :, :2], ply_lines.reach()
+        polygon = _boundary(mandrel, rule)
+        theta = _threshold(rule.coverage_rule)
+        ok = feasible[idx]
+        # All tows in one call: row n * T + k is tow k at point n.
+        lo = np.tile(2 * np.arange(tows), len(idx))
+        frac = _fraction(np.repeat(xy, tows, axis=0), u, np.repeat(reach, tows, axis=0), lo, w, polygon)
+        frac = frac.reshape(len(idx), tows)
+        state = (frac >= theta) & ok & active_mask(tows, rule.active_tows)[None]
+        same = (np.diff(idx) == 1) & (path.course[idx][1:] == path.course[idx][:-1])  # as `ToolPath.courses`
+        found = _refine(xy, u, reach, path.arc_length[idx], frac, state, ok, theta, w, polygon, same)
+        states[idx] = state
+        cuts.update({(int(idx[i]), k): v for (i, k), v in found.items()})
+    return states, cuts
+
+
 def plan(mandrel: Mandrel, layup: paths.Layup) -> ToolPath:
     """The layup program with every tow's laid intervals (`plan_tows` without its report)."""
     return plan_tows(mandrel, layup)[0]
@@ -488,17 +525,27 @@ def layout(
         roller_compliance: Drop a tow where the roller stands off it by more than this [m]; None: never.
         steer: Drop a tow where its inner edge steers tighter than ``path.min_steering_radius``.
     """
-    w, tows = path.tow_width, path.tows
+    tows = path.tows
     steering_ok = np.ones((len(path.points), tows), bool)
     roller_ok = np.ones((len(path.points), tows), bool)
     decisions: list[dict] = []
+    # Every tow's edges and centre at every point, once: the boundary, steering and roller use them all.
+    lines = path_lines(mandrel, path)
     if steer and len(path.points):
-        steering_ok = conformity.edge_radii(mandrel, path) >= path.min_steering_radius
+        steering_ok = conformity.edge_radii(mandrel, path, lines) >= path.min_steering_radius
     if roller_compliance is not None and len(path.points):
-        roller_ok = conformity.tow_roller_gaps(mandrel, path) <= roller_compliance
+        roller_ok = conformity.tow_roller_gaps(mandrel, path, lines) <= roller_compliance
     feasible = steering_ok & roller_ok
     rules = path.rules or (PlyRules(),) * len(path.ply_angles)
     converge = convergence_cuts(mandrel, path, feasible & _fed_everywhere(path, rules))
+    ok = feasible
+    if converge:  # a converging course's tows are not laid past their convergence cuts
+        ok = feasible.copy()
+        for sel in path.courses():
+            s_conv = converge.get(int(path.course[sel[0]]))
+            if s_conv is not None:
+                ok[sel] &= path.arc_length[sel][:, None] < s_conv[None]
+    states, cuts = _states(mandrel, path, lines, ok, rules)
     events: list[TowEvent] = []
     short: list[TowPiece] = []
     bridged: list[TowPiece] = []
@@ -507,16 +554,8 @@ def layout(
     for sel in path.courses():
         ply = int(path.ply[sel[0]])
         rule = rules[min(ply, len(rules) - 1)]
-        o = offsets(tows, w, rule.active_tows)
-        u = np.r_[o - 0.5 * w, o[-1] + 0.5 * w]
-        u = np.sort(np.r_[u, o])  # edges and centres: tow k spans u[2k] .. u[2k + 2]
-        pts, fr, arc = path.points[sel], path.frames[sel], path.arc_length[sel]
-        lines, reach = lateral_lines(mandrel, pts, fr, u, step=0.5 * w)
-        polygon = _boundary(mandrel, rule)
-        xy = lines[:, :, :2]
-        theta = _threshold(rule.coverage_rule)
+        arc = path.arc_length[sel]
         fed = active_mask(tows, rule.active_tows)
-        ok = feasible[sel]
         for reason, mask in (("steering", steering_ok[sel]), ("roller conformity", roller_ok[sel])):
             lost = fed & ~mask.all(axis=0)
             if lost.any():
@@ -529,14 +568,10 @@ def layout(
                         "points": int((~mask[:, lost]).sum()),
                     }
                 )
-        frac = np.column_stack([_fraction(xy, u, reach, 2 * k, w, polygon) for k in range(tows)])
+        state = states[sel]
         s_conv = converge.get(int(path.course[sel[0]]))
         if s_conv is not None:
-            ok = ok & (arc[:, None] < s_conv[None])
-        state = (frac >= theta) & ok & fed[None]
-        cuts = _refine(xy, u, reach, arc, frac, state, ok, theta, w, polygon)
-        if s_conv is not None:
-            _convergence_events(cuts, arc, s_conv, decisions, int(path.course[sel[0]]), ply)
+            _convergence_events(cuts, sel, arc, s_conv, decisions, int(path.course[sel[0]]), ply)
         per_tow: list[list[tuple[float, float]]] = []
         for k in range(tows):
             if not fed[k]:
@@ -544,7 +579,7 @@ def layout(
                 continue
 
             def cut_at(i: int, k: int = k) -> float:
-                return cuts[(i, k)]
+                return cuts[(int(sel[i]), k)]
 
             iv = _intervals(state[:, k], arc, cut_at)
             # Gaps shorter than the minimum gap length are laid over; then pieces shorter than the
@@ -611,14 +646,21 @@ def _fed_everywhere(path: ToolPath, rules: tuple[PlyRules, ...]) -> np.ndarray:
 
 
 def _convergence_events(
-    cuts: dict[tuple[int, int], float], arc: np.ndarray, s_cut: np.ndarray, decisions: list[dict], course: int, ply: int
+    cuts: dict[tuple[int, int], float],
+    sel: np.ndarray,
+    arc: np.ndarray,
+    s_cut: np.ndarray,
+    decisions: list[dict],
+    course: int,
+    ply: int,
 ) -> None:
-    """Put each convergence cut at its exact arc length and record it as a planner decision."""
+    """Put each convergence cut of the course ``sel`` (program point indices) at its exact arc length
+    (``cuts`` is keyed by program point and tow, `_states`) and record it as a planner decision."""
     cut_tows = []
     for k in np.flatnonzero(np.isfinite(s_cut)):
         i = int(np.searchsorted(arc, s_cut[k], side="left")) - 1  # the segment the cut lies on
-        if 0 <= i < len(arc) - 1 and (i, int(k)) in cuts:
-            cuts[(i, int(k))] = float(s_cut[k])
+        if 0 <= i < len(arc) - 1 and (int(sel[i]), int(k)) in cuts:
+            cuts[(int(sel[i]), int(k))] = float(s_cut[k])
         cut_tows.append(int(k))
     if cut_tows:
         decisions.append(

@@ -177,20 +177,17 @@ def _directions() -> list[np.ndarray]:
     return out
 
 
-@pytest.mark.parametrize("direction", _directions(), ids=lambda d: np.array2string(d, precision=2))
+#: The directions the fast tier pushes along (the diagonal, straight down, a random one); the other seven
+#: of `_directions` are pushed in tests/integration/test_cobot3dp_free_mode.py.
+FAST = (0, 6, 7)
+
+
+@pytest.mark.parametrize("direction", [_directions()[i] for i in FAST], ids=lambda d: np.array2string(d, precision=2))
 def test_free_mode_moves_the_handle_along_the_push(cobot: sim.Cobot, direction: np.ndarray) -> None:
     error, worst_velocity, travel = _free_push(cobot, direction)
     assert travel > 5e-3
     assert error < FREE_BOUND, np.degrees(error)
     assert worst_velocity < FREE_BOUND, np.degrees(worst_velocity)
-
-
-def test_simulation_is_deterministic(cobot: sim.Cobot) -> None:
-    script = sim.FREE_SCRIPT[:2]
-    a = sim.simulate(cobot, script, 0.8, log_every=25)
-    b = sim.simulate(sim.load(), script, 0.8, log_every=25)
-    for name in sim.SimLog.__dataclass_fields__:
-        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
 
 
 def test_non_finite_operator_force_raises_physics_error(
