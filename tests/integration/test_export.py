@@ -32,6 +32,13 @@ def exported(request, tmp_path_factory) -> tuple[str, Path, object]:
     name = request.param
     out = tmp_path_factory.mktemp(name) / "run"
     assert main(["run", name, "--out", str(out)]) in (0, 1)
+    if not (out / "log.npz").is_file():
+        # A program the machine cannot reach is not simulated: there is nothing to export, and `cell export`
+        # says so in one line (exit 2) instead of writing a program.
+        assert not json.loads((out / "summary.json").read_text())["reachable"]
+        assert main(["export", str(out), "--post", "json", "--out", str(out.parent / "export")]) == 2
+        assert not (out.parent / "export").exists()
+        pytest.skip(f"{name}: its program is out of reach, so it was not simulated (export refuses it)")
     return name, out, from_results(out)
 
 
