@@ -8,8 +8,8 @@ from pathlib import Path
 
 from cell.config import within
 from cell.errors import ConfigError
+from cell.layup.choose import plan
 from cell.layup.paths import Layup, Quality, ToolPath, quality
-from cell.layup.tows import plan
 from cell.mandrels import Mandrel
 from cell.output import atomic_dir, check_out
 from cell.resources import find_scenario
@@ -67,6 +67,7 @@ def report_of(scenario: Path, mandrel: Mandrel, program: ToolPath, q: Quality) -
         "mandrel": mandrel.kind,
         "mandrel_repr": repr(mandrel),
         "pattern": program.pattern,
+        **({"strategy": program.notes["strategy"]} if "strategy" in program.notes else {}),
         "course_width_mm": program.course_width * 1e3,
         "tows": program.tows,
         "digest": program.digest(),

@@ -25,6 +25,7 @@ from scipy.spatial import cKDTree
 
 from cell.config import within
 from cell.errors import ConfigError, ShapeError
+from cell.layup import strategies
 from cell.layup.plies import PlyRules, rules_from_table
 from cell.mandrels import Bowl, Mandrel, MeshMandrel, Plate, YShape
 from cell.mandrels.meshing import chain_segments
@@ -332,6 +333,11 @@ class Layup:
         drop_tows: The tow planner drops a tow where its inner edge steers tighter than
             ``min_steering_radius`` or the roller stands off it by more than ``roller_compliance``; False
             lays it anyway (the violation then shows in the verdict).
+        strategy: How the courses run (`cell.layup.strategies.STRATEGIES`): "plane_cut" (the paper's
+            plane cut and offsets, and the bowl and Y patterns), "geodesic", "parallel", "fixed_angle"
+            (courses over the layup surface facing within ``max_tilt`` of +z, on any mandrel; the program's
+            ``pattern`` is then the strategy's name), or "auto": `plan` alone lays "plane_cut", and
+            `cell.layup.choose.plan_tows` plans every strategy that applies and keeps the best.
     """
 
     tow_width: float = 6.35e-3
@@ -347,6 +353,7 @@ class Layup:
     rules: tuple[PlyRules, ...] = ()
     roller_compliance: float = 1e-3
     drop_tows: bool = True
+    strategy: str = "auto"
 
     def __post_init__(self) -> None:
         if not self.rules:
@@ -369,6 +376,8 @@ class Layup:
         allowed = {"auto", *(p for ps in PATTERNS.values() for p in ps)}
         if self.pattern not in allowed:
             raise ConfigError(None, "pattern", self.pattern, f"one of {sorted(allowed)}")
+        if self.strategy not in ("auto", *strategies.STRATEGIES):
+            raise ConfigError(None, "strategy", self.strategy, f"one of {['auto', *strategies.STRATEGIES]}")
         if self.start not in ("edge", "centre"):
             raise ConfigError(None, "start", self.start, '"edge" or "centre"')
         if self.step is not None and not (np.isfinite(self.step) and self.step > 0):
@@ -395,6 +404,7 @@ LAYUP_KEYS: dict[str, tuple[str, float, str]] = {
     "max_tilt_deg": ("max_tilt", float(np.pi / 180), "number"),
     "roller_compliance_mm": ("roller_compliance", 1e-3, "number"),
     "drop_tows": ("drop_tows", 1, "boolean"),
+    "strategy": ("strategy", 1, "string"),
 }
 
 
@@ -1252,7 +1262,10 @@ def plan(mandrel: Mandrel, layup: Layup) -> ToolPath:
         raise ConfigError(None, "layup.pattern", pattern, f"one of {list(PATTERNS[kind])} for a {kind} mandrel")
     plies: list[tuple[int, _Course]] = []
     ply_angles = tuple(float(a) for a in layup.plies)
-    if isinstance(mandrel, Plate | MeshMandrel):
+    strategy = "plane_cut" if layup.strategy == "auto" else layup.strategy
+    if strategy != "plane_cut":
+        pattern = strategy
+    if strategy != "plane_cut" or isinstance(mandrel, Plate | MeshMandrel):
         stagger = np.mod(np.r_[0.0, np.cumsum([r.stagger for r in layup.rules])], 1.0)
         for ply, angle in enumerate(layup.plies):
             # Fewer active tows make narrower courses, spaced by their own width.
@@ -1260,7 +1273,10 @@ def plan(mandrel: Mandrel, layup: Layup) -> ToolPath:
             ply_layup = layup if active is None else replace(layup, tows=active)
             # Within half a course either way: the first course's centre stays on the surface.
             shift = float(stagger[ply] - (stagger[ply] > 0.5)) * ply_layup.course_width
-            plies += [(ply, c) for c in _parallel(mandrel, ply_layup, angle, mandrel.layup_patches, shift)]
+            if strategy == "plane_cut":
+                plies += [(ply, c) for c in _parallel(mandrel, ply_layup, angle, mandrel.layup_patches, shift)]
+            else:
+                plies += [(ply, c) for c in _strategy_courses(mandrel, ply_layup, strategy, angle, shift)]
     elif isinstance(mandrel, Bowl):
         plies = _bowl(mandrel, layup, pattern)
     elif isinstance(mandrel, YShape):
@@ -1271,6 +1287,23 @@ def plan(mandrel: Mandrel, layup: Layup) -> ToolPath:
             plies = _y_wrap(mandrel, layup)
             ply_angles = (np.pi / 2,) * (3 * layup.cycles)
     return _assemble(plies, layup, ply_angles, pattern)
+
+
+def _strategy_courses(mandrel: Mandrel, layup: Layup, strategy: str, angle: float, shift: float) -> list[_Course]:
+    """The courses of one ply by a `cell.layup.strategies` strategy, resampled and projected onto the mandrel."""
+    surface = strategies.layup_surface(mandrel, layup.max_tilt)
+    got = strategies.courses(strategy, surface, angle, layup.course_width, shift, layup.start)
+    patches = mandrel.layup_patches
+    out = []
+    for line, nominal in zip(got.lines, got.nominal, strict=True):
+        pts = _resample(line, layup.point_spacing, mandrel, patches)
+        if len(pts) < 2:
+            continue
+        pts[[0, -1]] = mandrel.query(pts[[0, -1]], signed=False, patches=patches).point
+        n = mandrel.query(pts, signed=False, patches=patches).normal
+        nom = _project_tangent(nominal[np.asarray(cKDTree(line).query(pts)[1])], n)
+        out.append(_Course(pts, _frames(pts, n), np.full(len(pts), -angle), Motion.ARM, nom))
+    return out
 
 
 def _assemble(plies: list[tuple[int, _Course]], layup: Layup, ply_angles: tuple[float, ...], pattern: str) -> ToolPath:

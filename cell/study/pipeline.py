@@ -10,13 +10,13 @@ import json
 import shutil
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from cell.errors import ConfigError
-from cell.layup import paths, tows
+from cell.layup import choose, paths, tows
 from cell.layup.quality import TowQuality, tow_quality
 from cell.math import se3
 from cell.planning.decompose import Course, Mode, WaypointFailure, tool_in_mandrel
@@ -102,6 +102,8 @@ class Summary:
         quality: The path's course-level AFP quality measures.
         tow_quality: The per-tow quality the process checks judge.
         simulated: The simulated figures; None when the program was not executable.
+        strategy: Under ``strategy = "auto"`` with several candidates, the choice and every candidate's
+            score (`cell.layup.choose`); empty otherwise.
     """
 
     scenario: str
@@ -122,6 +124,7 @@ class Summary:
     quality: paths.Quality
     tow_quality: TowQuality
     simulated: Simulated | None
+    strategy: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, object]:
         """The `summary.json` content (simulated figures only for a simulated run), JSON-ready."""
@@ -161,6 +164,8 @@ class Summary:
                     "realtime_factor": sim.realtime_factor,
                 }
             )
+        if self.strategy:
+            out["strategy"] = self.strategy
         out.update(
             {
                 "checks": self.checks,
@@ -229,7 +234,9 @@ def cell_config(scenario: Scenario) -> CellConfig:
 def plan(scenario: Scenario, cell: Workcell | None = None) -> Planned:
     """Path, decomposition and timing of a scenario (no simulation)."""
     cell = cell or compile_cell(cell_config(scenario))
-    path = tows.plan(scenario.mandrel, scenario.layup)
+    tol = scenario.tolerances
+    limits = choose.Limits(tol.min_coverage, tol.max_gap, tol.max_overlap)
+    path = choose.plan(scenario.mandrel, scenario.layup, limits)  # the strategy: `layup.strategy`, or "auto"
     if len(path.points) == 0:
         # The tow planner dropped every tow of every course (steering or roller conformity): there is no
         # program to run. A refusal of the scenario (exit 2), not an internal error.
@@ -333,6 +340,7 @@ def summarize(
         quality=paths.quality(path, scenario.mandrel),
         tow_quality=tq,
         simulated=sim,
+        strategy=path.notes.get("strategy", {}),
     )
 
 
