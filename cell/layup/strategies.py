@@ -204,7 +204,7 @@ def _seeds(line: np.ndarray, width: float, shift: float, start: str) -> np.ndarr
     length = s[-1]
     n = max(1, int(np.ceil(length / width - 1e-9)))
     if start == "edge" and length > width:
-        at = width / 2 + np.arange(n) * width + shift
+        at = np.minimum(width / 2 + np.arange(n) * width + shift, length)  # the last on the far edge
     else:  # centred on the curve's middle
         at = length / 2 + (np.arange(n) - (n - 1) / 2) * width + shift
     at = at[(at >= 0) & (at <= length)]
@@ -382,9 +382,37 @@ def transported_direction(surface: Surface, angle: float) -> np.ndarray:
         ref = np.array([b1[c, 1], b2[c, 1]])
     uv = np.asarray(solver.transport_tangent_vector(c, ref / np.linalg.norm(ref)), float)
     v0 = _unit(uv[:, :1] * b1 + uv[:, 1:] * b2)
+    # geometry-central's tangent spaces rescale the angles around a boundary vertex (their sum is not
+    # 2 pi there), so its 2-D vectors there are not in (b1, b2): take its interior neighbours' mean.
+    v0 = _boundary_from_interior(surface, v0)
     turned = np.cos(angle) * v0 + np.sin(angle) * np.cross(n, v0)
     # potpourri3d's normals follow the winding; they point out of the material as the faces do.
     return _unit(turned)
+
+
+def _boundary_from_interior(surface: Surface, field: np.ndarray) -> np.ndarray:
+    """A vertex field (V, 3) whose boundary vertices take the mean of their neighbours off the boundary
+    (repeated outwards for corners with none), projected onto their tangent planes."""
+    mesh = surface.mesh
+    edges = mesh.edges_sorted
+    once = trimesh.grouping.group_rows(edges, require_count=1)
+    known = np.ones(len(surface.vertices), bool)
+    known[np.unique(edges[once])] = False
+    out = field.copy()
+    neighbours = mesh.vertex_neighbors
+    for _ in range(4):
+        todo = np.flatnonzero(~known)
+        if not len(todo):
+            break
+        fixed = []
+        for i in todo:
+            nb = [j for j in neighbours[i] if known[j]]
+            if nb:
+                out[i] = out[nb].mean(axis=0)
+                fixed.append(i)
+        known[fixed] = True
+    n = surface.normals
+    return _unit(out - np.einsum("ij,ij->i", out, n)[:, None] * n)
 
 
 @lru_cache(maxsize=8)
@@ -416,7 +444,7 @@ def streamlines(surface: Surface, field: np.ndarray, starts: np.ndarray, sign: f
         mid, _ = _off_surface(surface, p[i] + 0.5 * step * k1)
         k2 = sign * _interpolate(surface, field, mid)
         q, off = _off_surface(surface, p[i] + step * k2)
-        inside = (off <= 0.25 * step) & (np.linalg.norm(q - p[i], axis=1) >= 0.25 * step)
+        inside = (off <= 0.02 * step) & (np.linalg.norm(q - p[i], axis=1) >= 0.25 * step)
         for j, x in zip(i[inside], q[inside], strict=True):
             lines[j].append(x)
         p[i[inside]] = q[inside]

@@ -1,0 +1,160 @@
+"""The test family run as scenarios (issue 14, items 3 and 4): each panel of `cell.mandrels.family` laid
+with `scenarios/mesh.toml`'s settings and the default strategy ("auto"), and the table row it gives.
+
+The one setting that follows the panel is the number of 6.35 mm tows: the widest course whose rigid
+roller stands off the panel's tightest curvature by at most half the roller compliance
+(w^2 / (8 R) <= c / 2, i.e. w <= 2 sqrt(R c)), at least one tow.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cell.mandrels.family import FAMILY, Panel
+from cell.study import pipeline, scenario
+
+#: Tow width [mm] and roller compliance [mm] of the family's scenarios (`scenarios/mesh.toml`'s).
+TOW_WIDTH_MM = 6.35
+ROLLER_COMPLIANCE_MM = 1.0
+
+
+def tows_for(panel: Panel) -> int:
+    """Tows per course: the widest course whose roller gap on the tightest radius is <= half the compliance."""
+    width = 2 * np.sqrt(1e3 * panel.radius * ROLLER_COMPLIANCE_MM)
+    return int(np.clip(np.floor(width / TOW_WIDTH_MM), 1, 8))
+
+
+def scenario_toml(panel: Panel, mesh: str) -> str:
+    """The scenario of one panel: ``mesh`` is its STL file (mm) relative to the scenario's folder."""
+    concave = ", concave" if panel.concave else ""
+    return f"""# The test family (cell/mandrels/family.py): {panel.name}, smallest radius {1e3 * panel.radius:g} mm.
+# scenarios/mesh.toml's settings; {tows_for(panel)} tows: the widest course whose rigid roller stands at
+# most half the 1 mm compliance off the tightest curvature (cell/study/family.py). Strategy: "auto".
+name = "{panel.name}"
+description = "test family: {panel.kind} panel, smallest radius {1e3 * panel.radius:g} mm{concave}"
+
+[mandrel]
+kind = "mesh"
+path = "{mesh}"
+units = "mm"
+
+[layup]
+tow_width_mm = {TOW_WIDTH_MM}
+tows = {tows_for(panel)}
+plies_deg = [0, 90]
+pattern = "parallel"
+point_spacing_mm = 5
+min_steering_radius_mm = 1350
+roller_compliance_mm = {ROLLER_COMPLIANCE_MM}
+
+[layout]
+arm_base_mm = [100, 300, 100]
+
+[motion]
+speed_mm_s = 100
+
+[decomposition]
+mode = "optimized"
+"""
+
+
+def write(panel: Panel, folder: Path) -> Path:
+    """Write ``{name}.stl`` (mm) and ``{name}.toml`` into ``folder``; return the scenario file."""
+    folder.mkdir(parents=True, exist_ok=True)
+    mesh = panel.mesh()
+    mesh.apply_scale(1e3)
+    mesh.export(folder / f"{panel.name}.stl")
+    path = folder / f"{panel.name}.toml"
+    path.write_text(scenario_toml(panel, f"{panel.name}.stl"))
+    return path
+
+
+@dataclass(frozen=True)
+class Row:
+    """One panel's result (the README's family table).
+
+    Attributes:
+        panel: The panel's name.
+        tows: Tows per course.
+        strategy: The strategy "auto" chose.
+        coverage_pct: Smallest ply coverage inside the boundary [%].
+        min_steering_radius_mm: Tightest laid tow edge [mm] (None: straight).
+        steering_violations: Laid tow points past the steering limit.
+        max_normal_error_deg: Largest simulated roller normal error [deg] (None: not simulated).
+        valid: `cell run`'s verdict.
+        failed: The checks that fail (process and machine), or the unreachable reason.
+        candidates: Every candidate's score (`cell.layup.choose.Score.as_dict`).
+    """
+
+    panel: str
+    tows: int
+    strategy: str
+    coverage_pct: float
+    min_steering_radius_mm: float | None
+    steering_violations: int
+    max_normal_error_deg: float | None
+    valid: bool
+    failed: tuple[str, ...]
+    candidates: tuple[dict, ...]
+
+
+def run(panel: Panel, folder: Path) -> Row:
+    """Write the panel's scenario into ``folder``, plan and simulate it (`pipeline.execute`), and report."""
+    sc = scenario.load(write(panel, folder))
+    summary = pipeline.execute(sc).summary
+    d = summary.as_dict()
+    failed = [k for k, ok in summary.checks.items() if not ok]
+    if not summary.reachable:
+        failed.append("reach")
+    tq = d["tow_quality"]
+    assert isinstance(tq, dict)
+    choice = summary.strategy
+    return Row(
+        panel=panel.name,
+        tows=sc.layup.tows,
+        strategy=str(choice.get("chosen", "plane_cut")),
+        coverage_pct=100 * summary.tow_quality.coverage,
+        min_steering_radius_mm=(
+            None
+            if not np.isfinite(summary.tow_quality.min_steering_radius)
+            else 1e3 * summary.tow_quality.min_steering_radius
+        ),
+        steering_violations=summary.tow_quality.steering_violations,
+        max_normal_error_deg=None if summary.simulated is None else summary.simulated.max_normal_error_deg,
+        valid=summary.valid,
+        failed=tuple(failed),
+        candidates=tuple(choice.get("candidates", ())),
+    )
+
+
+def table(rows: list[Row]) -> str:
+    """The README's family table (Markdown)."""
+    lines = [
+        "| panel | tows | strategy chosen | coverage [%] | tightest tow edge [mm] | steering violations "
+        "| normal error [deg] | valid | what fails |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        steer = "straight" if r.min_steering_radius_mm is None else f"{r.min_steering_radius_mm:.0f}"
+        normal = "–" if r.max_normal_error_deg is None else f"{r.max_normal_error_deg:.2f}"
+        lines.append(
+            f"| `{r.panel}` | {r.tows} | `{r.strategy}` | {r.coverage_pct:.2f} | {steer} | {r.steering_violations} "
+            f"| {normal} | {'yes' if r.valid else 'no'} | {', '.join(r.failed) or '–'} |"
+        )
+    return "\n".join(lines)
+
+
+__all__ = [
+    "FAMILY",
+    "ROLLER_COMPLIANCE_MM",
+    "TOW_WIDTH_MM",
+    "Row",
+    "run",
+    "scenario_toml",
+    "table",
+    "tows_for",
+    "write",
+]
