@@ -54,7 +54,7 @@ def test_run_and_plan_refuse_an_unknown_name_in_one_line_writing_nothing(
     monkeypatch.chdir(tmp_path)
     assert main([command, "nope", "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "bowl, mesh, plane, y_shape" in err
+    assert err.count("\n") == 1 and ", ".join(resources.scenario_names()) in err
     assert list(tmp_path.iterdir()) == []
 
 
