@@ -3,7 +3,10 @@ with `scenarios/mesh.toml`'s settings and the default strategy ("auto"), and the
 
 The one setting that follows the panel is the number of 6.35 mm tows: the widest course whose rigid
 roller stands off the panel's tightest curvature by at most half the roller compliance
-(w^2 / (8 R) <= c / 2, i.e. w <= 2 sqrt(R c)), at least one tow.
+(w^2 / (8 R) <= c / 2, i.e. w <= 2 sqrt(R c)), at least one tow. As on `scenarios/plane.toml`, the part
+is the panel trimmed by `TRIM` all round (the ply boundary): the courses run on over the trim allowance,
+so that a course meeting the edge obliquely still carries its outer tows to the part's edge, and every
+tow is cut there (0 % coverage rule: no gap inside the part; pieces under 10 mm are not laid).
 """
 
 from __future__ import annotations
@@ -19,6 +22,8 @@ from cell.study import pipeline, scenario
 #: Tow width [mm] and roller compliance [mm] of the family's scenarios (`scenarios/mesh.toml`'s).
 TOW_WIDTH_MM = 6.35
 ROLLER_COMPLIANCE_MM = 1.0
+#: Trim allowance all round the part [mm]: two tows.
+TRIM_MM = 12.7
 
 
 def tows_for(panel: Panel) -> int:
@@ -29,10 +34,13 @@ def tows_for(panel: Panel) -> int:
 
 def scenario_toml(panel: Panel, mesh: str) -> str:
     """The scenario of one panel: ``mesh`` is its STL file (mm) relative to the scenario's folder."""
+    hx, hy = 500 * panel.span - TRIM_MM, 500 * panel.length - TRIM_MM
+    boundary = f"[[{-hx:g}, {-hy:g}], [{hx:g}, {-hy:g}], [{hx:g}, {hy:g}], [{-hx:g}, {hy:g}]]"
     concave = ", concave" if panel.concave else ""
     return f"""# The test family (cell/mandrels/family.py): {panel.name}, smallest radius {1e3 * panel.radius:g} mm.
 # scenarios/mesh.toml's settings; {tows_for(panel)} tows: the widest course whose rigid roller stands at
-# most half the 1 mm compliance off the tightest curvature (cell/study/family.py). Strategy: "auto".
+# most half the 1 mm compliance off the tightest curvature (cell/study/family.py). Strategy: "auto". The
+# part is the panel trimmed by {TRIM_MM:g} mm all round; the tows are cut at its edge.
 name = "{panel.name}"
 description = "test family: {panel.kind} panel, smallest radius {1e3 * panel.radius:g} mm{concave}"
 
@@ -49,6 +57,9 @@ pattern = "parallel"
 point_spacing_mm = 5
 min_steering_radius_mm = 1350
 roller_compliance_mm = {ROLLER_COMPLIANCE_MM}
+boundary_mm = {boundary}
+coverage_rule_pct = 0
+min_cut_length_mm = 10
 
 [layout]
 arm_base_mm = [100, 300, 100]
@@ -148,6 +159,7 @@ def table(rows: list[Row]) -> str:
 
 
 __all__ = [
+    "TRIM_MM",
     "FAMILY",
     "ROLLER_COMPLIANCE_MM",
     "TOW_WIDTH_MM",
