@@ -2,8 +2,8 @@
 
 Each panel is a block ``span`` x ``length`` [m] (x across, y along) standing on a flat bottom at z = 0,
 whose top is a parametric surface z = ``edge`` + h(x, y) - min h: a saddle, a wave whose curvature
-changes sign, a cone section, a twisted panel or an elliptic cap, each with a smallest radius of
-curvature ``radius`` [m] on the top, and its mirrored (concave) version h -> -h. `FAMILY` is the set the
+changes sign, a cone section, a twisted panel or an elliptic cap, each with a nominal radius of
+curvature ``radius`` [m] on the top (`Panel`), and its mirrored (concave) version h -> -h. `FAMILY` is the set the
 tests and `scripts/family_table.py` run; `Panel.mesh` writes any member as a watertight trimesh whose
 top facets turn by at most `FACET_ANGLE` between neighbours.
 """
@@ -34,7 +34,9 @@ class Panel:
 
     Attributes:
         kind: One of `KINDS`.
-        radius: Smallest radius of curvature of the top surface [m] (40 to 400 mm in `FAMILY`).
+        radius: Nominal radius of curvature of the top [m] (40 to 400 mm in `FAMILY`): the smallest
+            principal radius at the centre (saddle, twist, cap crown, wave crest) or at the cone's narrow
+            end; the smallest over the whole top is at most 10 % less (tested).
         concave: The mirrored version (h -> -h: a convex cap becomes a dish).
         span: Extent along x [m].
         length: Extent along y [m].

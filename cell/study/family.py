@@ -69,6 +69,9 @@ speed_mm_s = 100
 
 [decomposition]
 mode = "optimized"
+
+[budget]
+max_quality_work = 100_000_000  # narrow courses on the tightest panels: more quality samples per course
 """
 
 
