@@ -80,6 +80,28 @@ class Panel:
             h = c * np.sqrt(np.maximum(1 - (x / a) ** 2 - (y / b) ** 2, 0.0))
         return -h if self.concave else h
 
+    def curvatures(self, x: np.ndarray, y: np.ndarray, step: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
+        """Principal curvatures k1 <= k2 (N,) [1/m] of the top at (x, y) [m], upward normal, from central
+        differences of `height` with ``step`` [m]."""
+        h, e = self.height, step
+        hx = (h(x + e, y) - h(x - e, y)) / (2 * e)
+        hy = (h(x, y + e) - h(x, y - e)) / (2 * e)
+        hxx = (h(x + e, y) - 2 * h(x, y) + h(x - e, y)) / e**2
+        hyy = (h(x, y + e) - 2 * h(x, y) + h(x, y - e)) / e**2
+        hxy = (h(x + e, y + e) - h(x + e, y - e) - h(x - e, y + e) + h(x - e, y - e)) / (4 * e**2)
+        g = 1 + hx**2 + hy**2
+        gauss = (hxx * hyy - hxy**2) / g**2
+        mean = ((1 + hy**2) * hxx - 2 * hx * hy * hxy + (1 + hx**2) * hyy) / (2 * g**1.5)
+        root = np.sqrt(np.maximum(mean**2 - gauss, 0.0))
+        return mean - root, mean + root
+
+    def top_grid(self, n: int = 81) -> tuple[np.ndarray, np.ndarray]:
+        """An (n x n) grid of the top's footprint, flattened: x (n^2,), y (n^2,) [m]."""
+        gx, gy = np.meshgrid(
+            np.linspace(-self.span / 2, self.span / 2, n), np.linspace(-self.length / 2, self.length / 2, n)
+        )
+        return gx.ravel(), gy.ravel()
+
     def resolution(self) -> float:
         """Facet edge length [m]: `FACET_ANGLE` x radius, within [`MIN_EDGE`, `MAX_EDGE`]."""
         return float(np.clip(FACET_ANGLE * self.radius, MIN_EDGE, MAX_EDGE))

@@ -7,23 +7,6 @@ import pytest
 
 from cell.mandrels.family import FAMILY, KINDS, Panel
 
-H = 1e-4  # finite-difference step [m]
-
-
-def principal_curvatures(panel: Panel, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """k1 <= k2 (N,) [1/m] of the graph z = h(x, y), from finite differences of h (upward normal)."""
-    h = panel.height
-    hx = (h(x + H, y) - h(x - H, y)) / (2 * H)
-    hy = (h(x, y + H) - h(x, y - H)) / (2 * H)
-    hxx = (h(x + H, y) - 2 * h(x, y) + h(x - H, y)) / H**2
-    hyy = (h(x, y + H) - 2 * h(x, y) + h(x, y - H)) / H**2
-    hxy = (h(x + H, y + H) - h(x + H, y - H) - h(x - H, y + H) + h(x - H, y - H)) / (4 * H**2)
-    g = 1 + hx**2 + hy**2
-    gauss = (hxx * hyy - hxy**2) / g**2
-    mean = ((1 + hy**2) * hxx - 2 * hx * hy * hxy + (1 + hx**2) * hyy) / (2 * g**1.5)
-    root = np.sqrt(np.maximum(mean**2 - gauss, 0.0))
-    return mean - root, mean + root
-
 
 def test_every_kind_and_its_mirror_is_in_the_family_with_radii_40_to_400_mm():
     assert {p.kind for p in FAMILY} == set(KINDS)
@@ -34,21 +17,15 @@ def test_every_kind_and_its_mirror_is_in_the_family_with_radii_40_to_400_mm():
 
 @pytest.mark.parametrize("panel", FAMILY, ids=lambda p: p.name)
 def test_the_radius_of_curvature_is_the_panels(panel):
-    n = 81
-    x, y = (
-        a.ravel()
-        for a in np.meshgrid(
-            np.linspace(-panel.span / 2, panel.span / 2, n), np.linspace(-panel.length / 2, panel.length / 2, n)
-        )
-    )
-    k1, k2 = principal_curvatures(panel, x, y)
+    x, y = panel.top_grid()
+    k1, k2 = panel.curvatures(x, y)
     kmax = np.max(np.maximum(np.abs(k1), np.abs(k2)))
     assert 0.9 * panel.radius <= 1 / kmax <= 1.001 * panel.radius
     if panel.kind != "cone":  # the nominal radius is the centre's smallest principal radius
-        c1, c2 = principal_curvatures(panel, np.zeros(1), np.zeros(1))
+        c1, c2 = panel.curvatures(np.zeros(1), np.zeros(1))
         assert 1 / max(abs(c1[0]), abs(c2[0])) == pytest.approx(panel.radius, rel=1e-4)
     # The mirror turns the mean curvature over (z -> -z); the Gaussian curvature keeps its sign.
-    mk1, mk2 = principal_curvatures(Panel(panel.kind, panel.radius, not panel.concave), x, y)
+    mk1, mk2 = Panel(panel.kind, panel.radius, not panel.concave).curvatures(x, y)
     assert np.allclose(mk1 + mk2, -(k1 + k2), atol=1e-6) and np.allclose(mk1 * mk2, k1 * k2, atol=1e-6)
 
 
@@ -64,6 +41,17 @@ def test_the_mesh_is_a_closed_solid_on_the_chuck_with_fine_top_facets(panel):
     adj = mesh.face_adjacency[top[mesh.face_adjacency].all(axis=1)]
     turn = np.arccos(np.clip(np.einsum("ij,ij->i", mesh.face_normals[adj[:, 0]], mesh.face_normals[adj[:, 1]]), -1, 1))
     assert turn.max() <= 2 * max(panel.resolution() / panel.radius, 1e-9) + 1e-9
+
+
+def test_curvatures_match_the_closed_forms_at_the_centre():
+    # z = x y / r: k = -1/r, +1/r; z = x^2/(2r) - y^2/(4r): k = -1/(2r), +1/r; a sphere-like crown: both > 0.
+    r = 0.2
+    k1, k2 = Panel("twist", r).curvatures(np.zeros(1), np.zeros(1))
+    assert np.allclose([k1[0], k2[0]], [-1 / r, 1 / r], rtol=1e-5)
+    k1, k2 = Panel("saddle", r).curvatures(np.zeros(1), np.zeros(1))
+    assert np.allclose([k1[0], k2[0]], [-1 / (2 * r), 1 / r], rtol=1e-5)
+    k1, k2 = Panel("wave", r).curvatures(np.zeros(1), np.zeros(1))
+    assert np.allclose([k1[0], k2[0]], [-1 / r, -1 / r], rtol=1e-5)  # a crest: curving down both ways
 
 
 def test_an_unknown_kind_is_refused():

@@ -1,0 +1,53 @@
+"""The test family (issue 14, item 3): every panel laid with strategy "auto" and run as `cell run` runs it.
+
+A panel must come out valid (coverage >= 99 % inside the ply boundary, no steering or roller conformity
+violation left after the tow drops, the simulated roller normal error < 0.5 deg), unless physics says the
+machine may not lay it: parallel courses steer with a geodesic curvature of about |K| d at a distance d
+from their reference course (K the Gaussian curvature), so where |K| times half the panel's width exceeds
+1 / min_steering_radius neither they nor (by the same Jacobi field) geodesics spaced one course width
+apart stay within the limits. Such a panel may fail, and then only for a process reason it names.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cell.mandrels.family import FAMILY, Panel
+from cell.study import family
+
+pytestmark = pytest.mark.slow
+
+#: The process checks, each a reason the machine can give for not laying a panel.
+PROCESS = {"coverage", "max_gap", "max_overlap", "steering", "roller_conformity", "min_cut_length"}
+STEERING_LIMIT = 1.35  # [m], the family scenarios' min_steering_radius_mm
+
+
+def hard(panel: Panel) -> bool:
+    """Physics says the panel may be out of the process's reach (see the module docstring)."""
+    k1, k2 = panel.curvatures(*panel.top_grid())
+    return float(np.max(np.abs(k1 * k2))) * panel.span / 2 > 1 / STEERING_LIMIT
+
+
+@pytest.mark.parametrize("panel", FAMILY, ids=lambda p: p.name)
+def test_the_panel_is_laid_or_the_machine_says_why(panel, tmp_path):
+    row = family.run(panel, tmp_path / panel.name)
+    # The tow drops leave no steering or roller conformity violation, whatever the panel.
+    assert row.steering_violations == 0, row
+    assert "roller_conformity" not in row.failed, row
+    # The choice is the best candidate by its documented score.
+    if row.candidates:
+        ok = [c for c in row.candidates if c["valid"]]
+        assert (row.strategy in {c["strategy"] for c in ok}) == bool(ok), row
+    if row.valid:
+        assert row.coverage_pct >= 99.0 and row.max_normal_error_deg is not None
+        assert row.max_normal_error_deg < 0.5
+        return
+    assert hard(panel), f"{panel.name} is within the process's reach but fails {row.failed}"
+    assert row.failed and set(row.failed) <= PROCESS, row
+
+
+def test_the_hard_panels_are_the_tight_ones():
+    # The physics criterion itself: the 40 mm cap is out of reach, the 400 mm saddle and twist are not.
+    names = {p.name for p in FAMILY if hard(p)}
+    assert "cap_r40" in names and "saddle_r400" not in names and "twist_r400" not in names
