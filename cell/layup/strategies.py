@@ -204,7 +204,8 @@ def _seeds(line: np.ndarray, width: float, shift: float, start: str) -> np.ndarr
     length = s[-1]
     n = max(1, int(np.ceil(length / width - 1e-9)))
     if start == "edge" and length > width:
-        at = np.minimum(width / 2 + np.arange(n) * width + shift, length)  # the last on the far edge
+        # The last on the far edge (just inside it: a tracer started on the boundary may not leave it).
+        at = np.minimum(width / 2 + np.arange(n) * width + shift, length - 1e-3 * width)
     else:  # centred on the curve's middle
         at = length / 2 + (np.arange(n) - (n - 1) / 2) * width + shift
     at = at[(at >= 0) & (at <= length)]

@@ -73,7 +73,7 @@ def test_the_tow_planner_takes_every_strategy_alike():
     for s in strategies.STRATEGIES:
         path, report = tows.plan_tows(PLATE, paths.Layup(tows=2, plies=(0.0,), strategy=s))
         assert path.tow_on is not None and path.tow_on.shape == (len(path.points), 2)
-        if s in ("parallel", "fixed_angle"):  # plane_cut and geodesic leave the far edge's remainder (known)
+        if s != "plane_cut":  # the plane cut from the edge leaves the far edge's remainder bare
             assert tow_quality(PLATE, path, report).coverage > 0.999, s
 
 
