@@ -10,10 +10,14 @@ apart stay within the limits. Such a panel may fail, and then only for a process
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
+from cell.cli import main
 from cell.mandrels.family import FAMILY, Panel
+from cell.resources import scenarios_path
 from cell.study import family
 
 pytestmark = pytest.mark.slow
@@ -51,3 +55,19 @@ def test_the_hard_panels_are_the_tight_ones():
     # The physics criterion itself: the 40 mm cap is out of reach, the 400 mm saddle and twist are not.
     names = {p.name for p in FAMILY if hard(p)}
     assert "cap_r40" in names and "saddle_r400" not in names and "twist_r400" not in names
+
+
+def test_cell_plan_reports_every_candidate_and_keeps_the_best(tmp_path, capsys):
+    out = tmp_path / "plan"
+    assert main(["plan", str(scenarios_path() / "family_twist_r400.toml"), "--out", str(out), "--json"]) == 0
+    report = json.loads((out / "quality.json").read_text())
+    choice = report["strategy"]
+    assert choice["requested"] == "auto" and report["pattern"] in (choice["chosen"], "parallel")
+    cands = choice["candidates"]
+    assert [c["strategy"] for c in cands] == ["plane_cut", "geodesic", "parallel", "fixed_angle"]
+
+    def key(c: dict) -> tuple:  # the documented score, from the reported figures
+        return (not c["valid"], -round(10 * c["coverage_pct"]), round(c["gap_overlap_area_mm2"]), round(c["travel_mm"]))
+
+    assert choice["chosen"] == min(cands, key=key)["strategy"]
+    assert all(c["valid"] == (not c["failed_checks"]) for c in cands)
