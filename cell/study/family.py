@@ -115,16 +115,22 @@ class Row:
     candidates: tuple[dict, ...]
 
 
-def run(panel: Panel, folder: Path) -> Row:
-    """Write the panel's scenario into ``folder``, plan and simulate it (`pipeline.execute`), and report."""
-    sc = scenario.load(write(panel, folder))
-    summary = pipeline.execute(sc).summary
-    d = summary.as_dict()
+def run(panel: Panel, folder: Path, simulate: bool = True) -> Row:
+    """Write the panel's scenario into ``folder``, plan and simulate it (`pipeline.execute`), and report.
+
+    With ``simulate=False`` the program is planned and timed but not simulated: ``valid`` is then the
+    planning-level verdict (reachable and every process check passed) and no normal error is measured.
+    """
+    sc = scenario.load(write(panel, folder), simulate=simulate)
+    planned = pipeline.plan(sc)
+    if simulate:
+        summary = pipeline.execute(sc, planned=planned).summary
+    else:
+        path, program, _ = planned
+        summary = pipeline.summarize(sc, path, program, None, None, 0.0)
     failed = [k for k, ok in summary.checks.items() if not ok]
     if not summary.reachable:
         failed.append("reach")
-    tq = d["tow_quality"]
-    assert isinstance(tq, dict)
     choice = summary.strategy
     return Row(
         panel=panel.name,
@@ -138,7 +144,7 @@ def run(panel: Panel, folder: Path) -> Row:
         ),
         steering_violations=summary.tow_quality.steering_violations,
         max_normal_error_deg=None if summary.simulated is None else summary.simulated.max_normal_error_deg,
-        valid=summary.valid,
+        valid=summary.valid if simulate else summary.reachable and not summary.failed_checks,
         failed=tuple(failed),
         candidates=tuple(choice.get("candidates", ())),
     )
