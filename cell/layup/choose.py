@@ -140,6 +140,9 @@ def plan_tows(mandrel: Mandrel, layup: Layup, limits: Limits | None = None) -> t
     results = []
     for s in candidates:
         path, report = tows.plan_tows(mandrel, replace(layup, strategy=s))
+        if len(path.points) == 0:  # every tow dropped: nothing laid, nothing to measure
+            results.append((Score(s, ("laid",), 0.0, 0.0, 0.0, 0), path, report))
+            continue
         tq = tow_quality(mandrel, path, report, roller_compliance=layup.roller_compliance)
         results.append((score(s, path, tq, limits), path, report))
     # `min` keeps the first of equal keys: the candidates are in `STRATEGIES` order.
