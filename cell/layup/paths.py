@@ -1252,6 +1252,9 @@ def plan(mandrel: Mandrel, layup: Layup) -> ToolPath:
     spiral). Y-shape: "wrap", A->B, B->C, C->A without cutting, ``layup.cycles`` times, wound round the
     branches; or "top", the same pairs along the tops of the branches and over the node, pressed from above
     (each tow laid in three courses, the roller lifting over the concave branch-node creases).
+    ``layup.strategy`` "geodesic", "parallel" or "fixed_angle" replaces the pattern on any mandrel with
+    that strategy's courses per ply (`cell.layup.strategies`); "auto" plans "plane_cut" here (the choice
+    among strategies is `cell.layup.choose`'s).
 
     Raises:
         ConfigError: The pattern does not apply to this mandrel.
