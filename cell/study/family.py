@@ -99,7 +99,8 @@ class Row:
         steering_violations: Laid tow points past the steering limit.
         max_normal_error_deg: Largest simulated roller normal error [deg] (None: not simulated).
         valid: `cell run`'s verdict.
-        failed: The checks that fail (process and machine), or the unreachable reason.
+        failed: The checks that fail (process and machine), and "reach" when the program is not executable.
+        unreachable: Why not, one reason per unreachable place (`WaypointFailure.reason`).
         candidates: Every candidate's score (`cell.layup.choose.Score.as_dict`).
     """
 
@@ -112,6 +113,7 @@ class Row:
     max_normal_error_deg: float | None
     valid: bool
     failed: tuple[str, ...]
+    unreachable: tuple[str, ...]
     candidates: tuple[dict, ...]
 
 
@@ -146,6 +148,7 @@ def run(panel: Panel, folder: Path, simulate: bool = True) -> Row:
         max_normal_error_deg=None if summary.simulated is None else summary.simulated.max_normal_error_deg,
         valid=summary.valid if simulate else summary.reachable and not summary.failed_checks,
         failed=tuple(failed),
+        unreachable=tuple(sorted({f.reason for f in summary.unreachable})),
         candidates=tuple(choice.get("candidates", ())),
     )
 

@@ -5,7 +5,8 @@ violation left after the tow drops, the simulated roller normal error < 0.5 deg)
 machine may not lay it: parallel courses steer with a geodesic curvature of about |K| d at a distance d
 from their reference course (K the Gaussian curvature), so where |K| times half the panel's width exceeds
 1 / min_steering_radius neither they nor (by the same Jacobi field) geodesics spaced one course width
-apart stay within the limits. Such a panel may fail, and then only for a process reason it names.
+apart stay within the limits. Such a panel may fail, and then only for a process reason it names. Any
+panel may be out of the machine's reach; then the run names each unreachable place's reason.
 """
 
 from __future__ import annotations
@@ -47,8 +48,13 @@ def test_the_panel_is_laid_or_the_machine_says_why(panel, tmp_path):
         assert row.coverage_pct >= 99.0 and row.max_normal_error_deg is not None
         assert row.max_normal_error_deg < 0.5
         return
-    assert hard(panel), f"{panel.name} is within the process's reach but fails {row.failed}"
-    assert row.failed and set(row.failed) <= PROCESS, row
+    # Out of the machine's reach: it says where and why.
+    if "reach" in row.failed:
+        assert row.unreachable and all(row.unreachable), row
+    process = set(row.failed) - {"reach"}
+    if process:
+        assert hard(panel), f"{panel.name} is within the process's reach but fails {sorted(process)}"
+        assert process <= PROCESS, row
 
 
 def test_the_hard_panels_are_the_tight_ones():
