@@ -69,6 +69,7 @@ def report_of(scenario: Path, mandrel: Mandrel, program: ToolPath, q: Quality, t
         "mandrel_repr": repr(mandrel),
         "surface_normal": mandrel.normal_model,
         "pattern": program.pattern,
+        **({"strategy": program.notes["strategy"]} if "strategy" in program.notes else {}),
         "course_width_mm": program.course_width * 1e3,
         "tows": program.tows,
         "digest": program.digest(),

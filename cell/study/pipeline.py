@@ -10,13 +10,13 @@ import json
 import shutil
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from cell.errors import ConfigError
-from cell.layup import paths, tows
+from cell.layup import choose, paths, tows
 from cell.layup.quality import TowQuality, tow_quality
 from cell.math import se3
 from cell.planning.decompose import Course, Mode, WaypointFailure, tool_in_mandrel
@@ -104,6 +104,8 @@ class Summary:
         simulated: The simulated figures; None when the program was not executable.
         surface_normal: Which surface normal the planning and the roller normal check use
             (`Mandrel.normal_model`).
+        strategy: Under ``strategy = "auto"`` with several candidates, the choice and every candidate's
+            score (`cell.layup.choose`); empty otherwise.
     """
 
     scenario: str
@@ -125,6 +127,7 @@ class Summary:
     tow_quality: TowQuality
     simulated: Simulated | None
     surface_normal: str = ""
+    strategy: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, object]:
         """The `summary.json` content (simulated figures only for a simulated run), JSON-ready."""
@@ -164,6 +167,8 @@ class Summary:
                     "realtime_factor": sim.realtime_factor,
                 }
             )
+        if self.strategy:
+            out["strategy"] = self.strategy
         out.update(
             {
                 "checks": self.checks,
@@ -246,7 +251,12 @@ def plan_path(scenario: Scenario) -> paths.ToolPath:
     Raises:
         ConfigError: The tow planner dropped every tow (exit 2: a refusal of the scenario).
     """
-    path = scenario.external if scenario.external is not None else tows.plan(scenario.mandrel, scenario.layup)
+    if scenario.external is not None:
+        path = scenario.external
+    else:
+        tol = scenario.tolerances
+        limits = choose.Limits(tol.min_coverage, tol.max_gap, tol.max_overlap)
+        path = choose.plan(scenario.mandrel, scenario.layup, limits)  # the strategy: `layup.strategy`, or "auto"
     if len(path.points) == 0:
         # The tow planner dropped every tow of every course (steering or roller conformity): there is no
         # program to run. A refusal of the scenario (exit 2), not an internal error.
@@ -355,6 +365,7 @@ def summarize(
         tow_quality=tq,
         simulated=sim,
         surface_normal=scenario.mandrel.normal_model,
+        strategy=path.notes.get("strategy", {}),
     )
 
 
