@@ -128,7 +128,8 @@ def test_bowl_radius_workers_equals_the_serial_search(engine, capsys):
     args = ["bowl-radius", "--modes", "still", "--resolution-mm", "5", "--json"]
     assert main([*args, "--workers", "2"]) == 0
     on_ray = json.loads(capsys.readouterr().out)
-    assert main(args) == 0
+    # The serial search also answers under the process rules unless told not to; the Ray one does not.
+    assert main([*args, "--process-tries", "0"]) == 0
     serial = json.loads(capsys.readouterr().out)
     del on_ray["wall_time_s"], serial["wall_time_s"]
     assert on_ray == serial
