@@ -46,8 +46,31 @@ class Timed:
     index: np.ndarray
 
 
+def _segment_limits(speed: np.ndarray, s: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """Path speed limit at each grid point, (G,) [m/s], from per-waypoint limits `speed` (M,) at spline
+    parameters `s` (M,), non-decreasing.
+
+    A segment between two waypoints is limited by the lower of its ends' speeds. TOPP-RA holds a limit at
+    the grid points only, and with constant path acceleration between two grid points the speed there lies
+    between its values at both: so each grid point takes the lowest limit of every segment that overlaps
+    the grid intervals on either side of it, and no segment is then traversed faster than its limit.
+    """
+    seg = np.minimum(speed[:-1], speed[1:])
+    lo = np.r_[-np.inf, grid[:-1]]
+    hi = np.r_[grid[1:], np.inf]
+    first = np.searchsorted(s[1:], lo, side="right")  # first segment ending after lo
+    last = np.searchsorted(s[:-1], hi, side="left")  # one past the last segment starting before hi
+    return np.array([seg[a:b].min() if b > a else seg[min(a, len(seg) - 1)] for a, b in zip(first, last, strict=True)])
+
+
 def parametrize(
-    q: np.ndarray, arc: np.ndarray, vmax: np.ndarray, amax: np.ndarray, *, speed: float, dt: float
+    q: np.ndarray,
+    arc: np.ndarray,
+    vmax: np.ndarray,
+    amax: np.ndarray,
+    *,
+    speed: float | np.ndarray,
+    dt: float,
 ) -> Timed:
     """Time-optimal traversal of a waypoint path, sampled every `dt`.
 
@@ -61,7 +84,8 @@ def parametrize(
             a point on the axis) the joints' own motion carries the spline parameter.
         vmax: Joint speed limits, (dof,) [rad/s].
         amax: Joint acceleration limits, (dof,) [rad/s²].
-        speed: Path speed limit [m/s].
+        speed: Path speed limit [m/s]: one for the whole path, or one per waypoint, (M,) (a segment is
+            limited by the lower of its ends).
         dt: Sample period of the output [s].
     """
     q = np.asarray(q, dtype=float)
@@ -69,6 +93,9 @@ def parametrize(
     if q.ndim != 2 or arc.shape != (q.shape[0],):
         raise ShapeError("q/arc", q.shape, "(M, dof) with arc (M,)")
     dof = q.shape[1]
+    varying = np.ndim(speed) > 0
+    if varying and np.shape(speed) != arc.shape:
+        raise ShapeError("speed", np.shape(speed), f"a float or ({len(arc)},), one per waypoint")
     # Spline parameter: arc length, or joint travel scaled to metres where the tool does not move.
     step = np.maximum(np.diff(arc), _JOINT_TO_PATH * np.abs(np.diff(q, axis=0)).max(axis=1, initial=0.0))
     if q.shape[0] < 2 or step.sum() <= 0.0:
@@ -76,18 +103,34 @@ def parametrize(
     u = np.r_[0.0, np.cumsum(step)]
     keep = np.r_[True, step > 1e-12]
     index = np.arange(len(arc), dtype=float)[keep]
+    scale = u[keep][-1]
     q, arc, u = q[keep], arc[keep], u[keep]
-    s = u / u[-1]
+    s = u / scale
     # Two pseudo-joints ride along: the arc length (its speed limit is the layup speed) and the waypoint
     # index (unlimited), which tells where on the path each sample is.
     way = np.hstack([q, (arc - arc[0])[:, None], index[:, None]])
     path = toppra.SplineInterpolator(s, way)
     free = 1e9
-    vlim = np.vstack([np.c_[-vmax, vmax], [[-speed, speed], [-free, free]]])
     alim = np.vstack([np.c_[-amax, amax], [[-free, free], [-free, free]]])
     grid = s if len(s) <= _MAX_GRID else np.linspace(0.0, 1.0, _MAX_GRID)
+    velocity: toppra.constraint.LinearConstraint
+    if varying:
+        at_grid = _segment_limits(np.asarray(speed, dtype=float), np.r_[0.0, np.cumsum(step)] / scale, grid)
+        fixed = np.c_[-vmax, vmax]
+        lookup = {float(g): v for g, v in zip(grid, at_grid, strict=True)}
+
+        def vlim_at(x: float) -> np.ndarray:
+            v = lookup[float(x)]  # toppra asks at the grid points only
+            return np.vstack([fixed, [[-v, v], [-free, free]]])
+
+        velocity = toppra.constraint.JointVelocityConstraintVarying(vlim_at)
+    else:
+        scalar = float(speed)
+        velocity = toppra.constraint.JointVelocityConstraint(
+            np.vstack([np.c_[-vmax, vmax], [[-scalar, scalar], [-free, free]]])
+        )
     instance = toppra.algorithm.TOPPRA(
-        [toppra.constraint.JointVelocityConstraint(vlim), toppra.constraint.JointAccelerationConstraint(alim)],
+        [velocity, toppra.constraint.JointAccelerationConstraint(alim)],
         path,
         gridpoints=grid,
         parametrizer="ParametrizeConstAccel",
