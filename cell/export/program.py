@@ -21,7 +21,7 @@ from scipy.spatial.transform import Rotation
 from cell.errors import ConfigError
 from cell.layup.paths import ToolPath
 from cell.planning.decompose import Settings
-from cell.planning.program import JOINTS, Program, build, planned_rel
+from cell.planning.program import JOINTS, Program, planned_rel
 from cell.sim.workcell import Workcell, compile_cell
 from cell.study import pipeline, scenario
 from cell.study.scenario import Scenario
@@ -175,7 +175,7 @@ def from_results(folder: Path) -> tuple[Exported, Context]:
     sc = scenario.load(folder / "scenario.toml")
     path = ToolPath.load(folder / "path.npz")
     cell = compile_cell(pipeline.cell_config(sc))
-    program = build(pipeline.courses_of(path), cell.chain, sc.decomposition, sc.program)
+    program = pipeline.program_of(sc, path, cell.chain)
     with np.load(folder / "log.npz") as z:
         log = {k: z[k] for k in ("t", "q_target", "rel_pos", "rel_quat", "tow_on", "course", "layup")}
     k = len(program.q)

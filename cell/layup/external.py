@@ -9,8 +9,9 @@ Columns (a header line, then one point per line, mandrel frame, millimetres; `sc
 - optional: ``fibre_x``, ``fibre_y``, ``fibre_z`` (the fibre direction, the tool's x; projected onto the
   tangent plane and normalised; default: the course's tangent by central differences),
   ``nominal_x``, ``nominal_y``, ``nominal_z`` (the design direction the fibre angle deviation is measured
-  against; default: the fibre direction), ``speed_mm_s`` (one value for the whole file: the program has
-  one layup speed), ``ply`` (ply id, default 0), ``stage_deg`` (the stage angle at which the point is
+  against; default: the fibre direction), ``speed_mm_s`` (the layup speed limit at the point, in [1, 1000];
+  it may vary per point: a segment is laid at most at the lower of its ends' speeds; default: the
+  scenario's `[motion] speed_mm_s`), ``ply`` (ply id, default 0), ``stage_deg`` (the stage angle at which the point is
   laid; default: per course, the angle that turns the course's chord to the stage's +x, as the planner
   does for parallel courses), ``tow0_on`` ... (0 or 1, one column per tow of `[layup] tows`: the tow is
   laid on the segment from this point to the next; default: every tow on).
@@ -56,11 +57,11 @@ class External:
 
     Attributes:
         path: The tool path, ready for `cell.study.pipeline`.
-        speed: The file's layup speed [m/s], or None when it gives none.
+        speed: The layup speed limit at each point, (M,) [m/s], or None when the file gives none.
     """
 
     path: ToolPath
-    speed: float | None
+    speed: np.ndarray | None
 
 
 def _unit(v: np.ndarray, what: str, file: str, lines: np.ndarray) -> np.ndarray:
@@ -202,12 +203,11 @@ def read(file: str | Path, mandrel: Mandrel, layup: Layup, tolerance: float) -> 
     speed = None
     if "speed_mm_s" in col:
         v = col["speed_mm_s"]
-        if np.any(v != v[0]) or not 1.0 <= v[0] <= 1000.0:
-            k = int(np.flatnonzero(v != v[0])[0]) if np.any(v != v[0]) else 0
-            raise ConfigError(
-                f, f"line {lines[k]} speed_mm_s", float(v[k]), "one speed in [1, 1000] for the whole file"
-            )
-        speed = 1e-3 * float(v[0])
+        bad_speed = (v < 1.0) | (v > 1000.0)
+        if np.any(bad_speed):
+            k = int(np.flatnonzero(bad_speed)[0])
+            raise ConfigError(f, f"line {lines[k]} speed_mm_s", float(v[k]), "a speed in [1, 1000] mm/s")
+        speed = 1e-3 * v
     path = ToolPath(
         points=points,
         frames=frames,

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cell.errors import ShapeError
 from cell.planning.decompose import (
     Chain,
     Course,
@@ -163,7 +164,13 @@ def _transit(
     return q, ptrack.failure
 
 
-def build(courses: list[Course], chain: Chain, settings: Settings, program: ProgramSettings | None = None) -> Program:
+def build(
+    courses: list[Course],
+    chain: Chain,
+    settings: Settings,
+    program: ProgramSettings | None = None,
+    speed: np.ndarray | None = None,
+) -> Program:
     """Decompose and time a whole layup program.
 
     Args:
@@ -171,15 +178,23 @@ def build(courses: list[Course], chain: Chain, settings: Settings, program: Prog
         chain: Cell transforms.
         settings: Decomposition settings (mode, tolerances).
         program: Speeds, retract and control period.
+        speed: Layup speed limit at each waypoint of the courses, concatenated in layup order,
+            (sum of the courses' waypoints,) [m/s] (an external path's `speed_mm_s`); default:
+            `program.speed` everywhere.
     """
     program = program or ProgramSettings()
+    sizes = [len(c.rel) for c in courses]
+    if speed is not None and np.shape(speed) != (sum(sizes),):
+        raise ShapeError("speed", np.shape(speed), f"({sum(sizes)},), one per waypoint of the courses")
+    course_speed = np.split(np.asarray(speed, float), np.cumsum(sizes)[:-1]) if speed is not None else None
     lim = program.limits
     q_prev = home_joints(settings)
     top_prev = np.asarray(settings.geometry.home)
     motions: list[CourseMotion] = []
     failures: list[WaypointFailure] = []
-    pieces: list[tuple[np.ndarray, np.ndarray, np.ndarray | None, int]] = []  # (q, arc, rel, course)
-    for course in courses:
+    # (q, arc, rel, course, speed)
+    pieces: list[tuple[np.ndarray, np.ndarray, np.ndarray | None, int, float | np.ndarray]] = []
+    for n, course in enumerate(courses):
         motion = decompose_course(course, chain, q_prev[:6], settings, top_prev)
         motions.append(motion)
         for i in np.flatnonzero(motion.failure != ""):
@@ -192,13 +207,16 @@ def build(courses: list[Course], chain: Chain, settings: Settings, program: Prog
             if f:
                 failures.append(WaypointFailure(course=course.course_id, waypoint=-1, reason=f"approach: {f}"))
                 break
-        pieces.append((np.vstack([transit, approach[::-1]]), np.zeros(len(transit) + len(approach)), None, -1))
-        pieces.append((motion.q, course.arc, course.rel, course.course_id))
+        pieces.append(
+            (np.vstack([transit, approach[::-1]]), np.zeros(len(transit) + len(approach)), None, -1, program.speed)
+        )
+        v = program.speed if course_speed is None else course_speed[n]
+        pieces.append((motion.q, course.arc, course.rel, course.course_id, v))
         lift, f_out = _lift_states(motion, len(course.rel) - 1, chain, settings, program.retract, 5)
         if any(f_out):
             reason = f"lift-off: {f_out[f_out != ''][0]}"
             failures.append(WaypointFailure(course=course.course_id, waypoint=-1, reason=reason))
-        pieces.append((lift, np.zeros(len(lift)), None, -1))
+        pieces.append((lift, np.zeros(len(lift)), None, -1, program.speed))
         q_prev, top_prev = lift[-1], motion.top[-1]
     if program.return_home and pieces:
         back, f_back = _transit(
@@ -212,13 +230,13 @@ def build(courses: list[Course], chain: Chain, settings: Settings, program: Prog
         if any(f_back):
             # The program must end at home: a return through a pose the platform cannot take fails it.
             failures.append(WaypointFailure(course=-1, waypoint=-1, reason=f"return home: {f_back[f_back != ''][0]}"))
-        pieces.append((back, np.zeros(len(back)), None, -1))
+        pieces.append((back, np.zeros(len(back)), None, -1, program.speed))
 
     ts: list[np.ndarray] = []
     qs, qds, layup, course_ids = [], [], [], []
     t0, timing_ok = 0.0, True
-    for q, arc, rel, cid in pieces:
-        timed = parametrize(q, arc, lim.vmax, lim.amax, speed=program.speed, dt=program.control_dt)
+    for q, arc, rel, cid, v in pieces:
+        timed = parametrize(q, arc, lim.vmax, lim.amax, speed=v, dt=program.control_dt)
         if timed.status is not TimingStatus.OK:
             timing_ok = False
             failures.append(WaypointFailure(course=cid, waypoint=-1, reason="timing: no feasible parametrisation"))

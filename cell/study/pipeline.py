@@ -19,7 +19,7 @@ from cell.errors import ConfigError
 from cell.layup import paths, tows
 from cell.layup.quality import TowQuality, tow_quality
 from cell.math import se3
-from cell.planning.decompose import Course, Mode, WaypointFailure, tool_in_mandrel
+from cell.planning.decompose import Chain, Course, Mode, WaypointFailure, tool_in_mandrel
 from cell.planning.program import JOINTS, Program, build
 from cell.sim import checks, runner
 from cell.sim.workcell import CellConfig, Workcell, compile_cell
@@ -234,8 +234,15 @@ def plan(scenario: Scenario, cell: Workcell | None = None) -> Planned:
     """Path, decomposition and timing of a scenario (no simulation)."""
     cell = cell or compile_cell(cell_config(scenario))
     path = plan_path(scenario)
-    program = build(courses_of(path), cell.chain, scenario.decomposition, scenario.program)
+    program = program_of(scenario, path, cell.chain)
     return path, program, cell
+
+
+def program_of(scenario: Scenario, path: paths.ToolPath, chain: Chain) -> Program:
+    """The timed program of a scenario's path (its own or its external one, which may give the layup
+    speed per point: `[path] file`'s `speed_mm_s`)."""
+    speed = scenario.external_speed if scenario.external is not None else None
+    return build(courses_of(path), chain, scenario.decomposition, scenario.program, speed)
 
 
 def plan_path(scenario: Scenario) -> paths.ToolPath:

@@ -85,6 +85,7 @@ class Scenario:
     budget: Budget = field(default_factory=Budget)
     path_file: Path | None = None
     external: ToolPath | None = None
+    external_speed: np.ndarray | None = None  # layup speed at each point of `external`, (M,) [m/s]
 
 
 #: Files a results folder (`cell run`) or an export (`cell export`) writes beside the scenario copy: an
@@ -217,7 +218,7 @@ def load(path: str | Path, mode: str | None = None, *, simulate: bool = True) ->
     t.done()
 
     t = top.sub("path")
-    path_file, ext = None, None
+    path_file, ext, ext_speed = None, None, None
     tolerance = t.number("surface_tolerance_mm", 0.5, lo=0.001, hi=10.0)
     if t.has("file"):
         path_file = path.parent / t.string("file")
@@ -230,8 +231,11 @@ def load(path: str | Path, mode: str | None = None, *, simulate: bool = True) ->
             )
         read = external.read(path_file, mandrel, layup, tolerance)
         ext = read.path
-        if read.speed is not None:
-            program = replace(program, speed=read.speed)
+        ext_speed = read.speed
+        if ext_speed is not None:
+            # The program's one layup speed (budget, export setpoint) is the file's slowest; the timing
+            # takes the speed of each point (`pipeline.program_of`).
+            program = replace(program, speed=float(ext_speed.min()))
     t.done()
 
     t = top.sub("budget")
@@ -269,4 +273,5 @@ def load(path: str | Path, mode: str | None = None, *, simulate: bool = True) ->
         budget=limits,
         path_file=path_file,
         external=ext,
+        external_speed=ext_speed,
     )

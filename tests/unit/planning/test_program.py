@@ -88,3 +88,46 @@ def test_a_return_move_the_platform_cannot_take_fails_the_program(chain: Chain) 
     # The failure is the return move's: without it, the program lists none.
     one_way = build(courses, chain, settings, dataclasses.replace(ProgramSettings(), return_home=False))
     assert not [f for f in one_way.failures if f.reason.startswith("return home")]
+
+
+def _long_course(chain: Chain, n: int = 241) -> Course:
+    """A longer course at home: J1 sweeps ±30° (0.22 m of tool travel on a 0.21 m radius), the stage still."""
+    q = np.repeat(vp6242.HOME[None], n, axis=0)
+    q[:, 0] = np.deg2rad(np.linspace(-30.0, 30.0, n))
+    stage = np.zeros(n)
+    rel = np.linalg.inv(chain.mandrel_world(np.repeat(HOME_TOP[None], n, axis=0), stage)) @ vp6242.fk(q, tool=TOOL)
+    arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(rel[:, :3, 3], axis=0), axis=1))]
+    return Course(rel=rel, stage=stage, arc=arc, course_id=0)
+
+
+def test_per_waypoint_speeds_bind_zone_by_zone(chain: Chain) -> None:
+    course = _long_course(chain)
+    n, cut = len(course.rel), 60  # 50 mm/s up to waypoint 60 (55 mm), then 150 mm/s (165 mm)
+    speed = np.where(np.arange(n) <= cut, 0.05, 0.15)
+    settings = Settings(mode=Mode.STILL)
+    program = build([course], chain, settings, speed=speed)
+    assert program.valid
+    lay = np.flatnonzero(program.layup)
+    pos = program.rel[lay, :3, 3]
+    v = np.linalg.norm(np.diff(pos, axis=0), axis=1) / np.diff(program.t[lay])
+    # The nearest waypoint of each sample; a sample interval (< 1 mm) stays within its waypoint's segments.
+    near = np.argmin(np.linalg.norm(pos[:-1, None] - course.rel[None, :, :3, 3], axis=2), axis=1)
+    slow, fast = near <= cut - 2, (near >= cut + 2) & (near <= n - 3)
+    # Tolerance 1e-5 relative: TOPP-RA bounds the arc-length pseudo-joint, whose waypoints are the chords'
+    # sum, while the tool follows the joints' splines round the 0.21 m radius circle, longer than the chords
+    # by (h / R)² / 24 = 8e-7 for h = 0.92 mm (toppra's own margin keeps it below the limit otherwise).
+    assert v[slow].max() <= 0.05 * (1 + 1e-5)
+    assert v[fast].max() <= 0.15 * (1 + 1e-5)
+    # Both zones are long enough to reach their limit in their middle.
+    assert v[near == cut // 2].min() == pytest.approx(0.05, rel=5e-3)
+    assert v[near == (cut + n) // 2].min() == pytest.approx(0.15, rel=5e-3)
+
+
+def test_a_constant_speed_array_times_exactly_as_the_scalar(chain: Chain) -> None:
+    course, settings = _long_course(chain, 31), Settings(mode=Mode.STILL)
+    program = ProgramSettings(speed=0.08)
+    scalar = build([course], chain, settings, program)
+    array = build([course], chain, settings, program, speed=np.full(len(course.rel), 0.08))
+    np.testing.assert_array_equal(scalar.t, array.t)
+    np.testing.assert_array_equal(scalar.q, array.q)
+    np.testing.assert_array_equal(scalar.qd, array.qd)
