@@ -13,6 +13,7 @@ from cell.errors import ConfigError
 from cell.layup import external
 from cell.layup.paths import Layup, Motion, ToolPath, layup_from_table
 from cell.mandrels import Plate
+from cell.study import pipeline, scenario
 
 PLATE = Plate(length=0.1016, width=0.1016, thickness=0.01)
 LAYUP: Layup = layup_from_table({"tows": 4, "tow_width_mm": 6.35, "plies_deg": [0, 90]}, "test.toml")
@@ -78,7 +79,8 @@ def test_tow_states_ply_speed_and_stage_columns(tmp_path: Path) -> None:
     header = [*HEADER, "speed_mm_s", "ply", "stage_deg", "tow0_on", "tow1_on", "tow2_on", "tow3_on"]
     rows = [[*r, 80.0, 1.0, -90.0, 1.0, float(i % 2), 0.0, 1.0] for i, r in enumerate(rows)]
     ext = external.read(write(tmp_path / "c.csv", header, rows), PLATE, LAYUP, 1e-4)
-    assert ext.speed == pytest.approx(0.08)
+    assert ext.speed is not None
+    np.testing.assert_allclose(ext.speed, 0.08, rtol=1e-15)
     assert np.all(ext.path.ply == 1) and np.allclose(np.rad2deg(ext.path.stage_angle), -90.0)
     assert ext.path.tow_on is not None
     np.testing.assert_array_equal(ext.path.tow_on[:, 1], np.arange(len(rows)) % 2 == 1)
@@ -106,6 +108,8 @@ def test_bad_files_are_one_line_each(tmp_path: Path) -> None:
     _refused(tmp_path, [*HEADER, "tow0_on"], [[*r, 1.0] for r in rows], "tow states")
     _refused(tmp_path, [*HEADER, "colour"], [[*r, 1.0] for r in rows], "column = 'colour'|column = colour")
     _refused(tmp_path, [*HEADER, "ply"], [[*r, 2.0] for r in rows], r"ply = 2.0 .*\[0, 1\]")
+    fast = [[*r, 50.0 if i != 6 else 1200.0] for i, r in enumerate(rows)]
+    _refused(tmp_path, [*HEADER, "speed_mm_s"], fast, r"line 8 speed_mm_s = 1200.0 .*\[1, 1000\] mm/s")
 
 
 def test_cell_plan_lays_an_external_path_as_read_and_keeps_its_file(tmp_path: Path) -> None:
@@ -124,3 +128,40 @@ def test_cell_plan_lays_an_external_path_as_read_and_keeps_its_file(tmp_path: Pa
     assert planned.n_courses == 2
     assert main(["plan", str(tmp_path / "ext.toml"), "--out", str(tmp_path)]) == 2
     assert (tmp_path / "courses.csv").is_file()
+
+
+def test_a_speed_per_point_times_the_course_zone_by_zone(tmp_path: Path) -> None:
+    """A straight course on the plate, 50 mm/s for its first 15 mm and 100 mm/s for the next 65 mm: the
+    run's program never lays faster than a zone's speed and reaches it in the middle of the long zone; a
+    constant column times the course exactly as the same speed in the scenario."""
+    x = np.arange(-40.0, 40.0 + 1e-9, 1.0)
+    zone = np.where(x <= -25.0, 50.0, 100.0)
+    rows = [[0, v, 0.0, 10.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, z] for v, z in zip(x, zone, strict=True)]
+    write(tmp_path / "zones.csv", [*HEADER, "speed_mm_s"], rows)
+    write(tmp_path / "flat.csv", [*HEADER, "speed_mm_s"], [[*r[:-1], 80.0] for r in rows])
+    write(tmp_path / "none.csv", HEADER, [r[:-1] for r in rows])
+    head = (
+        'name = "ext"\n[mandrel]\nkind = "plane"\nlength_mm = 101.6\nwidth_mm = 101.6\nthickness_mm = 10\n'
+        '[layup]\ntows = 4\n[layout]\narm_base_mm = [100, 300, 100]\n[decomposition]\nmode = "still"\n'
+    )
+    for name, extra in (("zones", ""), ("flat", ""), ("none", "[motion]\nspeed_mm_s = 80\n")):
+        (tmp_path / f"{name}.toml").write_text(head + extra + f'[path]\nfile = "{name}.csv"\n')
+    sc = scenario.load(tmp_path / "zones.toml")
+    assert sc.program.speed == pytest.approx(0.05)  # the program's one speed (budget, export): the slowest
+    _, program, cell = pipeline.plan(sc)
+    assert program.valid
+    lay = np.flatnonzero(program.layup)
+    pos = 1e3 * program.rel[lay, :3, 3]
+    v = np.linalg.norm(np.diff(pos, axis=0), axis=1) / np.diff(program.t[lay])  # [mm/s]
+    at = pos[:-1, 0]  # a sample interval is < 1 mm: it lies in the zone of its start, 2 mm from a border
+    # Tolerance 1e-5 relative: the course is straight, so the tool's travel is the arc length TOPP-RA
+    # bounds; what remains is the solver's tolerance and the IK's (1e-9 m over a 5 ms sample).
+    assert v[at <= -27.0].max() <= 50.0 * (1 + 1e-5)
+    assert v[at >= -23.0].max() <= 100.0 * (1 + 1e-5)
+    assert v[np.abs(at - 7.5) < 1.0].max() == pytest.approx(100.0, rel=1e-4)
+    assert v[np.abs(at + 32.5) < 1.0].max() == pytest.approx(50.0, rel=1e-4)
+    # A constant column: the same timing as the scenario's single speed.
+    flat = pipeline.plan(scenario.load(tmp_path / "flat.toml"), cell)[1]  # the same cell: one compile
+    none = pipeline.plan(scenario.load(tmp_path / "none.toml"), cell)[1]
+    np.testing.assert_array_equal(flat.t, none.t)
+    np.testing.assert_array_equal(flat.q, none.q)
