@@ -9,16 +9,17 @@ Columns (a header line, then one point per line, mandrel frame, millimetres; `sc
 - optional: ``fibre_x``, ``fibre_y``, ``fibre_z`` (the fibre direction, the tool's x; projected onto the
   tangent plane and normalised; default: the course's tangent by central differences),
   ``nominal_x``, ``nominal_y``, ``nominal_z`` (the design direction the fibre angle deviation is measured
-  against; default: the fibre direction), ``speed_mm_s`` (the layup speed limit at the point, in [1, 1000];
-  it may vary per point: a segment is laid at most at the lower of its ends' speeds; default: the
-  scenario's `[motion] speed_mm_s`), ``ply`` (ply id, default 0), ``stage_deg`` (the stage angle at which the point is
-  laid; default: per course, the angle that turns the course's chord to the stage's +x, as the planner
-  does for parallel courses), ``tow0_on`` ... (0 or 1, one column per tow of `[layup] tows`: the tow is
-  laid on the segment from this point to the next; default: every tow on).
+  against; default: the fibre direction), ``speed_mm_s`` (the layup speed limit at the point, in
+  [1, 1000]; it may vary per point: a segment is laid at most at the lower of its ends' speeds; default:
+  the scenario's `[motion] speed_mm_s`), ``ply`` (ply id, default 0), ``stage_deg`` (the stage angle at
+  which the point is laid; default: per course, the angle that turns the course's chord to the stage's
+  +x, as the planner does for parallel courses), ``tow0_on`` ... (0 or 1, one column per tow of
+  `[layup] tows`: the tow is laid on the segment from this point to the next; default: every tow on).
 
 A bad file is a `ConfigError` (one line, exit 2): a missing column, a field that is not a finite number, a
 normal or fibre direction that cannot be normalised, a point off the surface by more than the tolerance
-(naming the worst line and its distance), a course split over non-consecutive lines or with one point.
+(naming the worst line and its distance), a course split over non-consecutive lines or with one point,
+a speed outside [1, 1000] mm/s.
 """
 
 from __future__ import annotations

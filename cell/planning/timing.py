@@ -58,9 +58,10 @@ def _segment_limits(speed: np.ndarray, s: np.ndarray, grid: np.ndarray) -> np.nd
     seg = np.minimum(speed[:-1], speed[1:])
     lo = np.r_[-np.inf, grid[:-1]]
     hi = np.r_[grid[1:], np.inf]
-    first = np.searchsorted(s[1:], lo, side="right")  # first segment ending after lo
-    last = np.searchsorted(s[:-1], hi, side="left")  # one past the last segment starting before hi
-    return np.array([seg[a:b].min() if b > a else seg[min(a, len(seg) - 1)] for a, b in zip(first, last, strict=True)])
+    first = np.asarray(np.searchsorted(s[1:], lo, side="right"))  # the first segment ending after lo
+    last = np.asarray(np.searchsorted(s[:-1], hi, side="left"))  # one past the last starting before hi
+    # Every grid point's neighbourhood overlaps a segment of positive length (last > first).
+    return np.array([seg[first[j] : last[j]].min() for j in range(len(grid))])
 
 
 def parametrize(
