@@ -101,18 +101,8 @@ def offset_lines(mandrel: Mandrel, points: np.ndarray, frames: np.ndarray, u: np
 def lateral_lines(
     mandrel: Mandrel, points: np.ndarray, frames: np.ndarray, u: np.ndarray, step: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Points offset along the surface from course points, across the course (along e3).
-
-    Args:
-        mandrel: The surface.
-        points: Course points (N, 3) [m].
-        frames: Their Eq. 28 frames (N, 3, 3).
-        u: Signed offsets (L,) [m] along e3.
-        step: Marching step [m].
-
-    Returns:
-        The offset points (N, L, 3) [m] (where the surface ends first: its edge) and the surface's reach
-        (N, 2) [m] along -e3 and +e3 (inf where it reaches every offset).
+    """`offset_lines`'s offset points (N, L, 3) [m] and the surface's reach (N, 2) [m] along -e3 and +e3 (inf
+    where it reaches every offset), as a pair.
     """
     lines = offset_lines(mandrel, points, frames, u, step)
     return lines.end, lines.reach()

@@ -134,6 +134,21 @@ def _fmt(v: object) -> str:
     return "-" if not isinstance(v, int | float) else f"{v:.3g}"
 
 
+def _bisect(
+    lo_n: int, hi_n: int, bad: Verdict, test: Callable[[float], Verdict], resolution: float
+) -> tuple[int, Verdict]:
+    """Bisect between a passing radius ``lo_n`` and a failing one ``hi_n`` (in steps of ``resolution`` [m],
+    ``bad`` its verdict) to adjacent steps: the last passing step and the verdict of the first failing one."""
+    while hi_n - lo_n > 1:
+        mid = (lo_n + hi_n) // 2
+        v = test(mid * resolution)
+        if v.reachable:
+            lo_n = mid
+        else:
+            hi_n, bad = mid, v
+    return lo_n, bad
+
+
 def process_search(
     sc: scenario.Scenario,
     mode: Mode,
@@ -162,14 +177,9 @@ def process_search(
             break
         v = test(r)
         if v.reachable:
-            lo_n, hi_n = round(r / resolution), round((r + step) / resolution)
-            while above is not None and hi_n - lo_n > 1:
-                mid = (lo_n + hi_n) // 2
-                vm = test(mid * resolution)
-                if vm.reachable:
-                    lo_n = mid
-                else:
-                    hi_n, above = mid, vm
+            lo_n = round(r / resolution)
+            if above is not None:
+                lo_n, above = _bisect(lo_n, round((r + step) / resolution), above, test, resolution)
             reason = "" if above is None else above.reason
             return ProcessResult(sc.layup.pattern, lo_n * resolution, reason, tuple(verdicts))
         above = v
@@ -211,13 +221,7 @@ def search(
         return ModeResult(mode, good, f"search range ends at {hi * 1e3:g} mm", tuple(verdicts))
     lo_n, hi_n = round(good / resolution), round(bad.radius / resolution)
     while True:
-        while hi_n - lo_n > 1:
-            mid = (lo_n + hi_n) // 2
-            v = test(mid * resolution)
-            if v.reachable:
-                lo_n = mid
-            else:
-                hi_n, bad = mid, v
+        lo_n, bad = _bisect(lo_n, hi_n, bad, test, resolution)
         # Reach is not strictly monotone (the optimizer is a local search; collisions come and go), so
         # R_max + 2 steps must fail too; if it does not, the search goes on above it.
         if lo_n + 2 > round(hi / resolution):
