@@ -26,7 +26,7 @@ from dataclasses import dataclass, replace
 
 from cell.layup import tows
 from cell.layup.paths import Layup, ToolPath
-from cell.layup.quality import TowQuality, tow_quality
+from cell.layup.quality import TowQuality, process_checks, tow_quality
 from cell.layup.strategies import STRATEGIES
 from cell.mandrels import Mandrel, MeshMandrel
 
@@ -104,16 +104,12 @@ def applicable(mandrel: Mandrel, layup: Layup) -> tuple[str, ...]:
 
 def score(strategy: str, path: ToolPath, tq: TowQuality, limits: Limits) -> Score:
     """The score of a planned program with its tow quality."""
-    rules = path.rules or ()
-    min_cut = min((r.min_cut_length for r in rules), default=0.0)
     checks = {
         "laid": bool(len(path.points)),
-        "coverage": limits.min_coverage is None or tq.coverage >= limits.min_coverage,
-        "max_gap": limits.max_gap is None or tq.max_gap <= limits.max_gap,
-        "max_overlap": limits.max_overlap is None or tq.max_overlap <= limits.max_overlap,
-        "steering": tq.steering_violations == 0,
-        "roller_conformity": tq.roller_violations == 0,
-        "min_cut_length": tq.min_laid_length >= min_cut,
+        **{
+            r.name: r.ok
+            for r in process_checks(tq, path.rules or (), limits.min_coverage, limits.max_gap, limits.max_overlap)
+        },
     }
     length = float(sum(path.arc_length[sel[-1]] for sel in path.courses()))
     return Score(

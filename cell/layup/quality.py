@@ -575,7 +575,110 @@ def _recount(path: ToolPath) -> tows.TowReport:
     return tows.TowReport(tuple(events), (), (), 0)
 
 
+@dataclass(frozen=True)
+class ProcessCheck:
+    """One process check of a layup: its figure against its limit, in the units it is reported in.
+
+    Attributes:
+        name: "coverage", "max_gap", "max_overlap", "steering", "roller_conformity" or "min_cut_length".
+        value: The figure [% or mm] (inf or nan where it has none).
+        op: ">=" or "<=": how the value must compare with the limit.
+        limit: The limit [% or mm] (nan: not judged).
+        unit: "%" or "mm".
+        at: The worst place (None where the figure has no single place).
+        ok: The check passes.
+    """
+
+    name: str
+    value: float
+    op: str
+    limit: float
+    unit: str
+    at: Where | None
+    ok: bool
+
+
+def process_checks(
+    tq: TowQuality,
+    rules: tuple[PlyRules, ...],
+    min_coverage: float | None = None,
+    max_gap: float | None = None,
+    max_overlap: float | None = None,
+) -> tuple[ProcessCheck, ...]:
+    """The process checks of a layup from its tow quality (issue 13, item 6): the one definition `cell run`'s
+    verdict and the strategy choice (`cell.layup.choose`) share.
+
+    coverage >= ``min_coverage`` (0..1), widest gap <= ``max_gap`` [m], widest overlap <= ``max_overlap`` [m]
+    (None: not judged), no laid tow past the steering limit or the roller's compliance (both in ``tq``), no
+    laid tow piece shorter than the plies' smallest ``min_cut_length``.
+    """
+    min_cut = min((r.min_cut_length for r in rules), default=0.0)
+    worst_ply = min(tq.plies, key=lambda q: q.coverage, default=None)
+
+    def bound(limit: float | None, scale: float) -> float:
+        return float("nan") if limit is None else scale * limit
+
+    return (
+        ProcessCheck(
+            "coverage",
+            100 * tq.coverage,
+            ">=",
+            bound(min_coverage, 100),
+            "%",
+            None if worst_ply is None else worst_ply.gap_at,
+            min_coverage is None or tq.coverage >= min_coverage,
+        ),
+        ProcessCheck(
+            "max_gap",
+            1e3 * tq.max_gap,
+            "<=",
+            bound(max_gap, 1e3),
+            "mm",
+            tq.gap_at,
+            max_gap is None or tq.max_gap <= max_gap,
+        ),
+        ProcessCheck(
+            "max_overlap",
+            1e3 * tq.max_overlap,
+            "<=",
+            bound(max_overlap, 1e3),
+            "mm",
+            tq.overlap_at,
+            max_overlap is None or tq.max_overlap <= max_overlap,
+        ),
+        ProcessCheck(
+            "steering",
+            1e3 * tq.min_steering_radius,
+            ">=",
+            1e3 * tq.steering_limit,
+            "mm",
+            tq.steering_at,
+            tq.steering_violations == 0,
+        ),
+        ProcessCheck(
+            "roller_conformity",
+            1e3 * tq.max_roller_gap,
+            "<=",
+            1e3 * tq.roller_compliance,
+            "mm",
+            tq.roller_at,
+            tq.roller_violations == 0,
+        ),
+        ProcessCheck(
+            "min_cut_length",
+            1e3 * tq.min_laid_length,
+            ">=",
+            1e3 * min_cut,
+            "mm",
+            None,
+            tq.min_laid_length >= min_cut - 1e-9,
+        ),
+    )
+
+
 __all__ = [
+    "ProcessCheck",
+    "process_checks",
     "REFERENCE",
     "PlyTowQuality",
     "Sheet",

@@ -18,6 +18,7 @@ import numpy as np
 from cell.errors import ConfigError
 from cell.layup import choose, paths, tows
 from cell.layup.quality import TowQuality, tow_quality
+from cell.layup.quality import process_checks as quality_checks
 from cell.math import se3
 from cell.planning.decompose import Chain, Course, Mode, WaypointFailure, tool_in_mandrel
 from cell.planning.program import JOINTS, Program, build
@@ -390,68 +391,18 @@ def process_checks(
         The check results by name, and one dict per failed check: check, value, limit, at (course, tow,
         arc length in mm; None where the figure has no single place).
     """
-    tol, layup = scenario.tolerances, scenario.layup
-    rules = path.rules or layup.rules
-    min_cut = min((r.min_cut_length for r in rules), default=0.0)
-    worst_ply = min(tq.plies, key=lambda q: q.coverage, default=None)
-    rows = [
-        (
-            "coverage",
-            100 * tq.coverage,
-            ">=",
-            100 * tol.min_coverage,
-            "%",
-            None if worst_ply is None else worst_ply.gap_at,
-            tq.coverage >= tol.min_coverage,
-        ),
-        ("max_gap", 1e3 * tq.max_gap, "<=", 1e3 * tol.max_gap, "mm", tq.gap_at, tq.max_gap <= tol.max_gap),
-        (
-            "max_overlap",
-            1e3 * tq.max_overlap,
-            "<=",
-            1e3 * tol.max_overlap,
-            "mm",
-            tq.overlap_at,
-            tq.max_overlap <= tol.max_overlap,
-        ),
-        (
-            "steering",
-            1e3 * tq.min_steering_radius,
-            ">=",
-            1e3 * tq.steering_limit,
-            "mm",
-            tq.steering_at,
-            tq.steering_violations == 0,
-        ),
-        (
-            "roller_conformity",
-            1e3 * tq.max_roller_gap,
-            "<=",
-            1e3 * tq.roller_compliance,
-            "mm",
-            tq.roller_at,
-            tq.roller_violations == 0,
-        ),
-        (
-            "min_cut_length",
-            1e3 * tq.min_laid_length,
-            ">=",
-            1e3 * min_cut,
-            "mm",
-            None,
-            tq.min_laid_length >= min_cut - 1e-9,
-        ),
-    ]
-    checks = {name: bool(ok) for name, *_, ok in rows}
+    tol = scenario.tolerances
+    rows = quality_checks(tq, path.rules or scenario.layup.rules, tol.min_coverage, tol.max_gap, tol.max_overlap)
+    checks = {r.name: bool(r.ok) for r in rows}
     failed: list[dict[str, object]] = [
         {
-            "check": name,
-            "value": value if np.isfinite(value) else None,
-            "limit": f"{op} {limit:.4g} {unit}",
-            "at": None if at is None else at.as_dict(),
+            "check": r.name,
+            "value": r.value if np.isfinite(r.value) else None,
+            "limit": f"{r.op} {r.limit:.4g} {r.unit}",
+            "at": None if r.at is None else r.at.as_dict(),
         }
-        for name, value, op, limit, unit, at, ok in rows
-        if not ok
+        for r in rows
+        if not r.ok
     ]
     return checks, failed
 
