@@ -21,7 +21,7 @@ from cell.figures import figure, save_png
 from cell.studies.driver import best, score
 from cell.studies.evaluate import METRICS
 from cell.studies.spec import Study
-from cell.viz.report import _CSS, _image
+from cell.viz.report import CSS, image
 
 RESULTS = "results.csv"
 BEST = "best.toml"
@@ -212,14 +212,14 @@ def page(study: Study, rows: Sequence[dict[str, Any]], info: dict[str, Any], ima
         ("wall time", f"{info['wall_time_s']:.1f} s"),
     ]
     table = "".join(f"<tr><th>{html.escape(k)}</th><td class=num>{html.escape(v)}</td></tr>" for k, v in facts)
-    figures = "".join(f"<figure>{_image(p)}<figcaption>{html.escape(p.stem)}</figcaption></figure>" for p in images)
+    figures = "".join(f"<figure>{image(p)}<figcaption>{html.escape(p.stem)}</figcaption></figure>" for p in images)
     return "".join(
         [
             "<!doctype html>",
             '<html lang="en"><head><meta charset="utf-8">',
             '<meta name="viewport" content="width=device-width, initial-scale=1">',
             f"<title>cell study: {html.escape(study.name)}</title>",
-            f"<style>{_CSS}</style></head><body>",
+            f"<style>{CSS}</style></head><body>",
             f"<h1>{html.escape(study.name)}: {verdict}</h1>",
             f'<p class="sub">study file {html.escape(str(study.file))} &middot; best scenario in {BEST} '
             f"(<code>cell run {BEST}</code>)</p>",

@@ -324,7 +324,7 @@ def write_media(
 # ---------------------------------------------------------------------------------------------------------
 # The page
 # ---------------------------------------------------------------------------------------------------------
-_CSS = """
+CSS = """
 body { font: 15px/1.45 system-ui, sans-serif; margin: 2em auto; max-width: 1100px; padding: 0 1em;
        color: #222; }
 h1 { margin-bottom: 0.2em; } .sub { color: #666; margin-top: 0; }
@@ -439,7 +439,7 @@ def _quality_table(planned: dict, laid: dict | None) -> str:
     return "<table><tr><th></th><th>planned</th><th>as laid</th></tr>" + "".join(body) + "</table>"
 
 
-def _image(path: Path) -> str:
+def image(path: Path) -> str:
     """An <img> with the PNG embedded as a data URI, so the page needs no other file."""
     data = base64.b64encode(path.read_bytes()).decode("ascii")
     alt = html.escape(path.stem.replace("_", " "))
@@ -463,7 +463,7 @@ def page(folder: str | Path, laid: dict | None = None, viewer: str | None = None
         '<html lang="en"><head><meta charset="utf-8">',
         '<meta name="viewport" content="width=device-width, initial-scale=1">',
         f"<title>cell run: {html.escape(str(summary.get('scenario')))}</title>",
-        f"<style>{_CSS}</style></head><body>",
+        f"<style>{CSS}</style></head><body>",
         f"<h1>{html.escape(str(summary.get('scenario')))}: {verdict}</h1>",
         f'<p class="sub">scenario file {html.escape(str(summary.get("file")))} &middot; mode '
         f"{html.escape(str(summary.get('mode')))} &middot; written by cell {__version__}</p>",
@@ -498,7 +498,7 @@ def page(folder: str | Path, laid: dict | None = None, viewer: str | None = None
     if figures:
         parts.append("<h2>Figures</h2>")
         parts += [
-            f"<figure>{_image(p)}<figcaption>{html.escape(CAPTIONS.get(p.name, p.stem))}</figcaption></figure>"
+            f"<figure>{image(p)}<figcaption>{html.escape(CAPTIONS.get(p.name, p.stem))}</figcaption></figure>"
             for p in figures
         ]
     failed = summary.get("failed_checks", [])
@@ -515,7 +515,7 @@ def page(folder: str | Path, laid: dict | None = None, viewer: str | None = None
     maps = sorted((folder / PLOTS).glob(plots.DEFECT_MAP.format("*")))
     if maps:
         parts.append("<h2>Defect maps (per ply, as planned)</h2>")
-        parts += [f"<figure>{_image(p)}<figcaption>{html.escape(p.stem)}</figcaption></figure>" for p in maps]
+        parts += [f"<figure>{image(p)}<figcaption>{html.escape(p.stem)}</figcaption></figure>" for p in maps]
     if "quality" in summary:
         parts += ["<h2>Layup quality</h2>", _quality_table(summary["quality"], laid)]
     text = (folder / "scenario.toml").read_text() if (folder / "scenario.toml").is_file() else ""
