@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
@@ -95,6 +95,7 @@ def run(
     program: Program,
     settings: SimSettings | None = None,
     progress: Callable[[float], None] | None = None,
+    plant: mujoco.MjModel | None = None,
 ) -> RunLog:
     """Simulate a program.
 
@@ -103,12 +104,15 @@ def run(
         program: The timed joint targets.
         settings: Fault bounds.
         progress: Called with the fraction done, now and then.
+        plant: The model simulated when it is not the one the controller knows (`cell.model`, which the
+            feed-forward terms come from): a perturbed cell (`cell.sim.perturb`), same structure.
 
     Raises:
         PhysicsError: on a MuJoCo warning, a NaN, or a chain residual over its bound.
     """
     settings = settings or SimSettings()
-    model = cell.model
+    known = cell.model
+    model = known if plant is None else plant
     data = mujoco.MjData(model)
     dt = float(program.t[1] - program.t[0]) if len(program.t) > 1 else 0.005
     nsub = max(1, round(dt / model.opt.timestep))
@@ -121,9 +125,9 @@ def run(
     # put the servo dt/2 ahead on average, so it holds the interval's mid-point q*(t_k - dt/2) instead.
     # The feed-forward also covers the joints' own viscous damping, which the controller knows (a motor's
     # viscous friction is identified at commissioning): (kv + b) q̇* / kp.
-    kp = -model.actuator_biasprm[cell.actuators, 1]
-    kv = -model.actuator_biasprm[cell.actuators, 2]
-    damping = model.dof_damping[model.jnt_dofadr[model.actuator_trnid[cell.actuators, 0]]]
+    kp = -known.actuator_biasprm[cell.actuators, 1]
+    kv = -known.actuator_biasprm[cell.actuators, 2]
+    damping = known.dof_damping[known.jnt_dofadr[known.actuator_trnid[cell.actuators, 0]]]
     # The target is held through each control period (zero-order hold), and MuJoCo applies a step's ctrl
     # from the step's start: over a period's nsub steps the servo sees it on average (dt + h)/2 early, so
     # the held target is the program's state that much before the period's end.
@@ -142,7 +146,7 @@ def run(
         / kp[6:12]
     )
 
-    reset_home(cell, data, program.q[0])
+    reset_home(cell if plant is None else replace(cell, model=plant), data, program.q[0])
     act, qadr = cell.actuators, cell.joint_qpos
     sens = cell.sensor_slices
     log_q = np.empty((k_total, 13))

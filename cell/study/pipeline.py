@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
 from cell.errors import ConfigError
@@ -287,14 +288,16 @@ def execute(
     scenario: Scenario,
     progress: Callable[[float], None] | None = None,
     planned: Planned | None = None,
+    plant: mujoco.MjModel | None = None,
 ) -> Outcome:
     """Plan (unless `planned`, the result of `plan(scenario)`, is given) and, when the program is
-    executable, simulate a scenario."""
+    executable, simulate a scenario; on `plant` instead of the planned cell's model when given (the
+    controller still knows only the planned cell: `cell.study.robust`)."""
     wall0 = time.perf_counter()
     path, program, cell = planned if planned is not None else plan(scenario)
     log = geo = None
     if program.valid:
-        log = runner.run(cell, program, scenario.simulation, progress)
+        log = runner.run(cell, program, scenario.simulation, progress, plant)
         log = replace(log, tow_on=tows.state_at(path, np.where(log.layup, log.course, -1), log.target_rel[:, :3, 3]))
         tool_rel = se3.from_pos_quat(log.rel_pos, log.rel_quat)
         geo = checks.geometric(scenario.mandrel, tool_rel, log.target_rel)

@@ -20,6 +20,7 @@ from cell.layup.paths import ToolPath
 from cell.math import se3
 from cell.planning.decompose import Mode, Settings
 from cell.planning.program import ProgramSettings
+from cell.sim import perturb
 from cell.sim.runner import SimSettings
 from cell.sim.workcell import DEFAULT_ARM_BASE, Layout, arm_facing_platform
 from cell.study import budget
@@ -86,6 +87,7 @@ class Scenario:
     path_file: Path | None = None
     external: ToolPath | None = None
     external_speed: np.ndarray | None = None  # layup speed at each point of `external`, (M,) [m/s]
+    perturb_bounds: perturb.Bounds = field(default_factory=perturb.Bounds)  # `cell run --perturb N`: [perturb]
 
 
 #: Files a results folder (`cell run`) or an export (`cell export`) writes beside the scenario copy: an
@@ -238,6 +240,16 @@ def load(path: str | Path, mode: str | None = None, *, simulate: bool = True) ->
             program = replace(program, speed=float(ext_speed.min()))
     t.done()
 
+    t = top.sub("perturb")
+    bounds = perturb.Bounds(
+        mass=t.number("mass_pct", 10.0, lo=0.0, hi=50.0) / 100.0,
+        gain=t.number("gain_pct", 20.0, lo=0.0, hi=90.0) / 100.0,
+        friction=t.number("friction_factor", 2.0, lo=1.0, hi=10.0),
+        tool_offset=t.number("tool_offset_mm", 0.1, lo=0.0, hi=5.0),
+        sampling=perturb.Sampling(t.choice("sampling", [m.value for m in perturb.Sampling], "uniform")),
+    )
+    t.done()
+
     t = top.sub("budget")
     default_limits = Budget()
     limits = Budget(
@@ -274,4 +286,5 @@ def load(path: str | Path, mode: str | None = None, *, simulate: bool = True) ->
         path_file=path_file,
         external=ext,
         external_speed=ext_speed,
+        perturb_bounds=bounds,
     )
