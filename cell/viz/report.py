@@ -439,6 +439,35 @@ def _quality_table(planned: dict, laid: dict | None) -> str:
     return "<table><tr><th></th><th>planned</th><th>as laid</th></tr>" + "".join(body) + "</table>"
 
 
+def _perturbed(p: dict) -> list[str]:
+    """`cell run --perturb N`'s section: each check, nominal against the worst perturbed model."""
+    robust = '<span class="ok">robust</span>' if p["robust"] else '<span class="bad">not robust</span>'
+    b = p["bounds"]
+    head = (
+        f"<p>{robust} over {p['models']} perturbed models (seed {p['seed']}, {html.escape(b['sampling'])} within "
+        f"masses ±{b['mass_pct']:g} %, servo gains ±{b['gain_pct']:g} %, joint friction up to "
+        f"×{b['friction_factor']:g}, tool offset {b['tool_offset_mm']:g} mm; each model in perturbed/)</p>"
+    )
+    if p.get("skipped"):
+        return ["<h2>Perturbed models</h2>", head, f"<p>{html.escape(p['skipped'])}</p>"]
+
+    def verdict(ok: bool) -> str:
+        return f'<td class="{"ok" if ok else "bad"}">{"pass" if ok else "fail"}</td>'
+
+    rows = "".join(
+        f"<tr><th>{html.escape(r['check'].replace('_', ' '))}</th><td class=num>{_value(r['limit'])}</td>"
+        f"<td class=num>{_value(r['nominal'])}</td>{verdict(r['nominal_ok'])}"
+        f"<td class=num>{_value(r['worst'])}</td><td class=num>{_fmt(r['worst_model'])}</td>{verdict(r['worst_ok'])}"
+        f"<td>{html.escape(r['unit'])}</td></tr>"
+        for r in p["checks"]
+    )
+    table = (
+        "<table><tr><th>check</th><th>limit</th><th>nominal</th><th></th><th>worst perturbed</th><th>model</th>"
+        f"<th></th><th>unit</th></tr>{rows}</table>"
+    )
+    return ["<h2>Perturbed models</h2>", head, table]
+
+
 def image(path: Path) -> str:
     """An <img> with the PNG embedded as a data URI, so the page needs no other file."""
     data = base64.b64encode(path.read_bytes()).decode("ascii")
@@ -477,6 +506,8 @@ def page(folder: str | Path, laid: dict | None = None, viewer: str | None = None
             for k, v in summary["checks"].items()
         )
         parts += ["<h2>Checks</h2>", f"<table>{checks}</table>"]
+    if "perturbed" in summary:
+        parts += _perturbed(summary["perturbed"])
     if viewer is not None:
         parts += ["<h2>Replay</h2>", viewer]
     parts.append("<h2>Video</h2>")
