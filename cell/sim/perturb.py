@@ -2,8 +2,8 @@
 changed within bounds, for `cell run --perturb N` (`cell.study.robust`).
 
 The controller keeps the nominal model (the runner's feed-forward comes from it, `runner.run(plant=...)`);
-only the simulated plant changes. The bounds, their defaults and their reasons are in `models/cell/README.md`
-("Perturbed models"). Each model is drawn from its own generator, seeded by (seed, model index), so model i
+only the simulated plant changes. The bounds, their defaults and their reasons are in `scenarios/README.md`
+(`[perturb]`). Each model is drawn from its own generator, seeded by (seed, model index), so model i
 is the same whatever N.
 """
 
