@@ -322,9 +322,10 @@ def worst_line(result: Robustness) -> str:
     if w.worst is None:
         return f"{head}: worst {w.check} {verdict} in model {w.worst_model}"
     nominal = "-" if w.nominal is None else f"{w.nominal:.4g}"
+    limit = "none allowed" if w.limit == 0 else f"limit < {w.limit:.4g} {w.unit}"
     return (
         f"{head}: worst {w.check} {w.worst:.4g} {w.unit} in model {w.worst_model} (nominal {nominal}, "
-        f"limit < {w.limit:.4g} {w.unit}) {verdict}"
+        f"{limit}) {verdict}"
     ).replace("  ", " ")
 
 

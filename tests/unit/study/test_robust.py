@@ -188,3 +188,10 @@ def test_n_models_must_fit_the_step_budget(tmp_path):
     assert robust.check_models(2, tight) == 2  # 3 runs: the nominal and two perturbed
     with pytest.raises(ConfigError, match=r"--perturb.*at most 2 models.*budget.max_steps"):
         robust.check_models(3, tight)
+
+
+def test_a_collision_in_a_perturbed_model_is_named_with_its_count():
+    r = compare(summary(0.03), model(1, summary(0.03, collisions=2)))
+    c = rows(r)["collisions"]
+    assert (c.nominal, c.worst, c.worst_model, c.failed_models) == (0.0, 2.0, 1, (1,))
+    assert "worst collisions 2 pairs in model 1 (nominal 0, none allowed) fails" in robust.worst_line(r)
