@@ -1,5 +1,6 @@
 """Perturbed cells: each edit changes the compiled model by exactly the drawn amount and nothing else, the
-draws are reproducible and inside their bounds, and zero bounds give the nominal model byte for byte."""
+draws are reproducible and inside their bounds, zero bounds give the nominal model byte for byte, and the
+controller (the runner's feed-forward) does not know the perturbation."""
 
 from __future__ import annotations
 
@@ -12,9 +13,11 @@ import numpy as np
 import pytest
 
 from cell import mandrels
-from cell.sim import perturb
+from cell.planning.program import Program
+from cell.robots import vp6242
+from cell.sim import perturb, runner
 from cell.sim.perturb import Bounds, Sampling
-from cell.sim.workcell import CellConfig, compose
+from cell.sim.workcell import CellConfig, compile_cell, compose
 
 CONFIG = CellConfig(mandrel=mandrels.Plate())
 
@@ -138,3 +141,72 @@ def test_a_draw_naming_a_missing_element_is_a_model_error(nominal):
     bad = dataclasses.replace(d, friction={"arm/joint9": 2.0})
     with pytest.raises(perturb.ModelError, match="cannot perturb"):
         perturb.plant(CONFIG, bad)
+
+
+# --- the controller does not know the perturbation ---------------------------------------------------------
+def spin_program(cell, omega: float = 1.0, seconds: float = 1.5, dt: float = 0.005) -> Program:
+    """The cell held at home while the stage speeds up smoothly to `omega` [rad/s] over 0.5 s and holds it."""
+    t = np.arange(round(seconds / dt) + 1) * dt
+    ramp = np.clip(t / 0.5, 0.0, 1.0)
+    qd_stage = omega * ramp**2 * (3 - 2 * ramp)  # smoothstep: no jump in acceleration at the ends
+    q_stage = np.concatenate([[0.0], np.cumsum(0.5 * (qd_stage[1:] + qd_stage[:-1]) * dt)])
+    k = len(t)
+    q = np.tile(np.r_[vp6242.HOME, cell.config.geometry.home_theta, 0.0], (k, 1))
+    q[:, 12] = q_stage
+    qd = np.zeros((k, 13))
+    qd[:, 12] = qd_stage
+    eye = np.broadcast_to(np.eye(4), (k, 4, 4)).copy()
+    top = np.broadcast_to(cell.config.geometry.home, (k, 4, 4)).copy()
+    return Program(t, q, qd, eye, top, np.zeros(k, bool), np.full(k, -1), (), (), True)
+
+
+@pytest.fixture(scope="module")
+def cell():
+    return compile_cell(CONFIG)
+
+
+def lag(log, joint: int) -> np.ndarray:
+    """Actual minus target of one joint over the last 0.5 s [rad]."""
+    steady = log.t > log.t[-1] - 0.5
+    return (log.q_actual - log.q_target)[steady, joint]
+
+
+def test_a_servo_damping_the_controller_does_not_know_lags_by_dkv_omega_over_kp(cell):
+    """At a constant stage speed ω the servo force kp (ctrl - q) - kv' q̇ balances with the target fed
+    forward by the nominal kv: the stage lags by (kv' - kv) ω / kp more than on the nominal plant. A
+    controller that knew kv' (the plant as its own cell) would not lag."""
+    program = spin_program(cell)
+    settings = runner.SimSettings(settle=0.0)
+    name = "platform/stage/stage"
+    a = cell.model.actuator(name).id
+    kp, kv = cell.model.actuator_gainprm[a, 0], -cell.model.actuator_biasprm[a, 2]
+    draw = perturb.Draw(1, {}, {name: 1.0}, {name: 1.2}, {}, np.zeros(3))
+    plant = perturb.plant(CONFIG, draw)
+    nominal = lag(runner.run(cell, program, settings), 12)
+    unknown = lag(runner.run(cell, program, settings, plant=plant), 12)
+    known = lag(runner.run(dataclasses.replace(cell, model=plant), program, settings), 12)
+    expected = -(1.2 - 1.0) * kv * 1.0 / kp
+    assert abs(expected) > 1e-3
+    np.testing.assert_allclose(unknown - nominal, expected, rtol=0.02)
+    np.testing.assert_allclose(known - nominal, 0.0, atol=0.02 * abs(expected))
+
+
+def test_a_heavier_arm_the_controller_does_not_know_sags_by_its_extra_weight_over_kp(cell):
+    """Arm links 10 % heavier, the gravity compensation still the nominal weight: at rest each joint gives
+    way by the extra gravity torque over its stiffness, 0.1 · (nominal compensation torque) / kp."""
+    program = spin_program(cell, omega=0.0)
+    links = {f"arm/link{i}": 1.1 for i in range(1, 7)} | {"arm/head/head": 1.1}
+    plant = perturb.plant(CONFIG, perturb.Draw(1, links, {}, {}, {}, np.zeros(3)))
+    settings = runner.SimSettings(settle=0.0)
+    nominal = runner.run(cell, program, settings)
+    heavy = runner.run(cell, program, settings, plant=plant)
+    data = mujoco.MjData(cell.model)
+    data.qpos[:] = nominal.qpos[-1]
+    mujoco.mj_forward(cell.model, data)
+    acts = cell.actuators[:6]
+    kp = cell.model.actuator_gainprm[acts, 0]
+    dofs = cell.model.jnt_dofadr[cell.model.actuator_trnid[acts, 0]]
+    expected = -0.1 * data.qfrc_gravcomp[dofs] / kp
+    sag = heavy.q_actual[-1, :6] - nominal.q_actual[-1, :6]
+    assert np.abs(expected).max() > 1e-4
+    np.testing.assert_allclose(sag, expected, rtol=0.03, atol=1e-6)
