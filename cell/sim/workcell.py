@@ -4,7 +4,8 @@ Arm + head, platform + stage + chuck + mandrel, attached with prefixes:
 
 - ``arm/``: the Denso VP6242 (`models/denso_vp6242`), its base at `Layout.world_T_arm` in the world;
 - ``head/``: the AFP head (`models/afp_head`) on the arm's `attachment_site`;
-- ``platform/``: the 6-RSS platform (`models/rss6`), its base at `Layout.world_T_platform`;
+- ``platform/``: the 6-RSS platform (`models/rss6`, built for `CellConfig.geometry` by
+  `cell.sim.platform_model`), its base at `Layout.world_T_platform`;
 - ``stage/``: the rotary stage (`models/rotary_stage`) on the platform's top face;
 - ``mandrel/``: the mandrel geometry and its `mandrel` site, on the chuck face.
 
@@ -28,10 +29,10 @@ from cell.math import se3
 from cell.planning.decompose import Chain
 from cell.resources import models_path
 from cell.robots import afp_head, rss6, vp6242
+from cell.sim import platform_model
 
 ARM_XML = models_path() / "denso_vp6242" / "vp6242.xml"
 HEAD_XML = models_path() / "afp_head" / "afp_head.xml"
-PLATFORM_XML = models_path() / "rss6" / "rss6.xml"
 STAGE_XML = models_path() / "rotary_stage" / "rotary_stage.xml"
 
 #: `stage_base` -> `chuck_face` of `models/rotary_stage` at stage angle 0 [m].
@@ -80,7 +81,7 @@ class CellConfig:
         course_width: Roller width = tows x tow width [m].
         lock_platform: True: the cranks are held at home by joint equalities (the 7-DOF machine of today).
         timestep: Physics time step [s].
-        geometry: Platform geometry.
+        geometry: Platform geometry: the planner's, and the platform model's (`cell.sim.platform_model`).
     """
 
     layout: Layout = field(default_factory=Layout)
@@ -97,6 +98,10 @@ def _load(path: str | Path) -> mujoco.MjSpec:
         spec = mujoco.MjSpec.from_file(str(path))
     except Exception as exc:  # MuJoCo raises a bare ValueError naming the XML problem
         raise ModelError(f"{path}: cannot load model: {exc}") from None
+    return _without_keys(spec)
+
+
+def _without_keys(spec: mujoco.MjSpec) -> mujoco.MjSpec:
     for key in list(spec.keys):
         spec.delete(key)
     return spec
@@ -152,7 +157,7 @@ def build_spec(config: CellConfig) -> mujoco.MjSpec:
 
     platform_frame = world.add_frame(name="platform_base")
     _set_pose(platform_frame, config.layout.world_T_platform)
-    platform_spec = _load(PLATFORM_XML)
+    platform_spec = _without_keys(platform_model.spec(config.geometry))
     stage_spec = _load(STAGE_XML)
     for child in (arm_spec, head_spec, platform_spec, stage_spec):
         _match_options(child, spec)
@@ -306,7 +311,7 @@ def _chain(model: mujoco.MjModel, config: CellConfig) -> Chain:
     world_T_mandrel = se3.from_rotation_translation(data.site_xmat[mandrel].reshape(3, 3), data.site_xpos[mandrel])
     base = config.layout.world_T_platform
     if np.abs(se3.compose(se3.inverse(base), world_T_top) - config.geometry.home).max() > 1e-6:
-        raise ModelError("the platform model's home does not match cell.robots.rss6.Geometry().home")
+        raise ModelError("the platform model's home does not match its geometry's (cell.robots.rss6.Geometry.home)")
     return Chain(
         world_T_arm=config.layout.world_T_arm,
         world_T_platform=base,
