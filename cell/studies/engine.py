@@ -20,7 +20,7 @@ from cell.errors import CellError
 
 #: What to install when Ray is missing.
 INSTALL = 'pip install "afp-cell[study]" (Ray, Optuna and tomli-w)'
-#: How long a cluster's address may take to answer a TCP connection [s].
+#: How long a cluster's address may take to accept a connection, and then to answer it [s].
 CONNECT_TIMEOUT_S = 5.0
 
 
@@ -55,22 +55,55 @@ def _host_port(address: str) -> tuple[str, int]:
     return parts.hostname, port
 
 
+#: The client's HTTP/2 connection preface and an empty SETTINGS frame (RFC 9113 §3.4 and §6.5).
+_H2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + bytes([0, 0, 0, 4, 0, 0, 0, 0, 0])
+#: SETTINGS, the frame type a server's preface starts with (RFC 9113 §3.4).
+_H2_SETTINGS = 4
+
+
 def check_reachable(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
-    """Raise one line unless `address` accepts a TCP connection within `timeout` [s].
+    """Raise one line unless a gRPC server answers at `address` within `timeout` [s] per step.
+
+    Ray's head (its GCS) and its client server both speak gRPC, that is HTTP/2: the address must accept a
+    TCP connection, and answer the client's HTTP/2 preface with a server preface (a SETTINGS frame). Ray
+    itself, pointed at anything else (a closed port, or a service that accepts connections but is not
+    Ray), retries for minutes; this check bounds the wait to 2 × `timeout`.
 
     Raises:
-        EngineError: The address is malformed or nothing answers there.
+        EngineError: The address is malformed, nothing answers there, or what answers is not gRPC.
     """
     host, port = _host_port(address)
+    hint = "start one with `ray start --head` there, or leave --address and RAY_ADDRESS unset to run on this machine"
     try:
-        with socket.create_connection((host, port), timeout=timeout):
-            pass
+        sock = socket.create_connection((host, port), timeout=timeout)
     except OSError as exc:
-        why = exc.strerror or type(exc).__name__
+        why = f"no answer in {timeout:g} s" if isinstance(exc, TimeoutError) else exc.strerror or type(exc).__name__
+        raise EngineError(f"--address = {address!r}: no Ray cluster answers at {host}:{port} ({why}); {hint}") from None
+    with sock:
+        try:
+            sock.settimeout(timeout)
+            sock.sendall(_H2_PREFACE)
+            head = _read(sock, 9)  # a frame header: length (3), type (1), flags (1), stream (4)
+            what = "it does not speak gRPC" if head else "it closed the connection"
+        except TimeoutError:
+            head, what = b"", f"no gRPC answer in {timeout:g} s"
+        except OSError as exc:
+            head, what = b"", exc.strerror or type(exc).__name__
+    if len(head) < 9 or head[3] != _H2_SETTINGS or any(head[5:9]):
         raise EngineError(
-            f"--address = {address!r}: no Ray cluster answers at {host}:{port} ({why}); start one with "
-            "`ray start --head` there, or leave --address and RAY_ADDRESS unset to run on this machine"
-        ) from None
+            f"--address = {address!r}: {host}:{port} accepts connections but is not a Ray cluster ({what}); {hint}"
+        )
+
+
+def _read(sock: socket.socket, n: int) -> bytes:
+    """Up to `n` bytes, fewer only if the peer closes the connection."""
+    out = b""
+    while len(out) < n:
+        chunk = sock.recv(n - len(out))
+        if not chunk:
+            break
+        out += chunk
+    return out
 
 
 class Engine:

@@ -20,6 +20,7 @@ from cell.layup.paths import ToolPath
 from cell.math import se3
 from cell.planning.decompose import Mode, Settings
 from cell.planning.program import ProgramSettings
+from cell.robots import rss6
 from cell.sim.runner import SimSettings
 from cell.sim.workcell import DEFAULT_ARM_BASE, Layout, arm_facing_platform
 from cell.study import budget
@@ -112,6 +113,83 @@ RESERVED = (
 NAME_RE = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,63}")
 
 
+#: The `[platform]` keys of the 6-RSS geometry (docs/spec.md §3): the `rss6.Geometry` field each sets,
+#: its default (the reference layout: r and L from the paper, the hexagons ours) and its bounds, in the
+#: key's unit. Why each bound: scenarios/README.md, "[platform]".
+PLATFORM_KEYS: dict[str, tuple[str, float, float, float]] = {
+    "b_mm": ("b", 200.0, 60.0, 400.0),
+    "d_mm": ("d", 40.0, 24.0, 400.0),
+    "a_mm": ("a", 160.0, 40.0, 300.0),
+    "c_mm": ("c", 40.0, 18.0, 300.0),
+    "r_mm": ("r", 40.0, 21.0, 43.0),
+    "L_mm": ("L", 160.0, 60.0, 300.0),
+    "crank_limit_deg": ("crank_limits", 90.0, 10.0, 90.0),
+    "rod_end_cone_deg": ("cone_bottom", 40.0, 5.0, 60.0),
+    "top_cone_deg": ("cone_top", 40.0, 5.0, 60.0),
+}
+
+
+def platform_geometry(t: Table, settings: Settings) -> rss6.Geometry:
+    """The platform geometry of a `[platform]` table, checked to be a machine that stands at its home.
+
+    Args:
+        t: The `[platform]` table.
+        settings: The decomposition settings, whose singularity margins the home must meet.
+
+    Raises:
+        ConfigError: A key out of its bounds, a short side not shorter than its long side, or a geometry
+            whose chains do not close at a level home inside every limit and clear of singularities.
+    """
+    values = {key: t.number(key, default, lo=lo, hi=hi) for key, (_, default, lo, hi) in PLATFORM_KEYS.items()}
+    t.done()
+    for short, long in (("d_mm", "b_mm"), ("c_mm", "a_mm")):
+        if not values[short] < values[long]:
+            raise ConfigError(
+                t.file,
+                t.key(short),
+                values[short] * 1e3,
+                f"less than {long} = {values[long] * 1e3:g} (the hexagon's short side; paper Eqs. 2 and 4)",
+            )
+    fields = {PLATFORM_KEYS[key][0]: value for key, value in values.items()}
+    limit = fields.pop("crank_limits")
+    shown = ", ".join(f"{key[:-3]} = {values[key] * 1e3:g}" for key in ("b_mm", "d_mm", "a_mm", "c_mm", "r_mm", "L_mm"))
+    try:
+        geometry = rss6.Geometry(crank_limits=(-limit, limit), **fields)
+    except ConfigError as exc:
+        raise ConfigError(t.file, t.section, shown + " mm", f"a platform whose chains close: {exc.allowed}") from None
+    if (why := home_fault(geometry, settings)) is not None:
+        raise ConfigError(t.file, t.section, shown + " mm", f"a platform that stands at its home: {why}")
+    return geometry
+
+
+_HOME_FAULTS = {
+    rss6.IKReason.OUT_OF_REACH: "cannot reach its top joint",
+    rss6.IKReason.CRANK_LIMIT: "is past its crank limit (crank_limit_deg)",
+    rss6.IKReason.BALL_JOINT_CONE: "is past a ball joint's cone (rod_end_cone_deg, top_cone_deg)",
+}
+
+
+def home_fault(geometry: rss6.Geometry, settings: Settings) -> str | None:
+    """Why the geometry's level home is not a working pose (a leg out of reach or past a limit, or a
+    singularity closer than the decomposition accepts), or None."""
+    home = np.asarray(geometry.home)[None]
+    sol = rss6.ik(home, geometry)
+    for k in np.flatnonzero(~sol.valid[0]):
+        return f"leg {k + 1} {_HOME_FAULTS[rss6.IKReason(sol.reason[0, k])]} at home"
+    a_hat, b_hat = rss6.normalised_jacobians(home, sol.theta, geometry)
+    leg = int(np.argmin(np.abs(b_hat[0])))
+    b_min = abs(b_hat[0, leg])
+    if b_min < settings.min_b:
+        return f"leg {leg + 1}'s rod is nearly in line with its crank at home (|B_ii| = {b_min:.3f} < {settings.min_b})"
+    sv = np.linalg.svd(a_hat[0], compute_uv=False)
+    if (inv_cond := sv[-1] / sv[0]) < settings.min_inv_cond_a:
+        return (
+            f"the platform is near a second-kind singularity at home "
+            f"(1 / cond(A) = {inv_cond:.3g} < {settings.min_inv_cond_a:g})"
+        )
+    return None
+
+
 def load(path: str | Path, mode: str | None = None, *, simulate: bool = True) -> Scenario:
     """Parse and validate a scenario file, and check its work against its budget (`cell.study.budget`).
 
@@ -178,6 +256,7 @@ def load(path: str | Path, mode: str | None = None, *, simulate: bool = True) ->
         max_platform_tilt=t.number("max_platform_tilt_deg", 12.0, lo=0.0, hi=30.0),
     )
     t.done()
+    settings = replace(settings, geometry=platform_geometry(top.sub("platform"), settings))
 
     t = top.sub("simulation")
     timestep = t.number("timestep_ms", 1.0, lo=0.05, hi=5.0)
