@@ -118,9 +118,9 @@ NAME_RE = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,63}")
 #: key's unit. Why each bound: scenarios/README.md, "[platform]".
 PLATFORM_KEYS: dict[str, tuple[str, float, float, float]] = {
     "b_mm": ("b", 200.0, 60.0, 400.0),
-    "d_mm": ("d", 40.0, 24.0, 400.0),
+    "d_mm": ("d", 40.0, 24.0, 100.0),
     "a_mm": ("a", 160.0, 40.0, 300.0),
-    "c_mm": ("c", 40.0, 18.0, 300.0),
+    "c_mm": ("c", 40.0, 18.0, 100.0),
     "r_mm": ("r", 40.0, 21.0, 43.0),
     "L_mm": ("L", 160.0, 60.0, 300.0),
     "crank_limit_deg": ("crank_limits", 90.0, 10.0, 90.0),

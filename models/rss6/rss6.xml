@@ -2,7 +2,9 @@
   <!--
     6-RSS parallel platform (SPEC section 3): six crank-rod chains closed by <connect> equalities.
     Units SI. Frames, dimensions and the source of every number: README.md. The kinematics that this
-    model must agree with are in cell/platform.py (tests/test_platform_model.py checks it).
+    model must agree with are in cell/robots/rss6.py (tests/unit/robots/test_rss6_model.py checks it).
+    This file is also the template of cell/sim/platform_model.py, which sets every geometric number
+    below from an rss6.Geometry (for the reference geometry it gives this file back, tested).
 
     Every name is short and local (crank1, rod1, platform, top) so that MjSpec.attach(prefix=...) can
     place the model in a cell; every default class starts with "rss6" for the same reason.
@@ -55,8 +57,9 @@
           <geom type="cylinder" size="0.125 0.0075" pos="0 0 0.0175" mass="2.0" material="rss6_light"/>
         </default>
       </default>
-      <!-- contype 2 / conaffinity 1: never with each other (2 &amp; 1 = 0), always with the cell's default
-           geoms (contype 1), so the arm and the head can hit the platform but the chains do not jam. -->
+      <!-- contype 2 / conaffinity 1: never with each other through the bits (2 &amp; 1 = 0), always with
+           the cell's default geoms (contype 1), so the arm and the head can hit the platform; the chains'
+           own collisions (rod-rod, rod-crank) are the explicit pairs in <contact>. -->
       <default class="rss6_collision">
         <geom group="3" contype="2" conaffinity="1" density="0" rgba="0.9 0.5 0.2 0.3"/>
         <default class="rss6_motor_collision">
