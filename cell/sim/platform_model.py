@@ -72,18 +72,21 @@ def _quat(R: np.ndarray) -> np.ndarray:
 
 
 def cone_tendon_ranges(geometry: rss6.Geometry) -> dict[str, tuple[float, float]]:
-    """Length ranges [m] of the three cone tendons of a leg (the same for every leg).
+    """Length ranges [m] of the two cone tendons of a leg (the same for every leg).
 
     ``top``: sites P − ℓ n (on the rod) and P + ℓ s (on the platform, s the socket axis) are 2ℓ cos(φ/2)
-    apart, φ the rod's angle from its socket: φ ≤ cone_top ⟺ length ≥ 2ℓ cos(cone_top / 2).
-    ``out``/``in``: sites B + ℓ n (rod) and B ± ℓ a (crank, a its hinge axis) are ℓ √(2 (1 ∓ n·a)) apart:
-    the misalignment |n·a| ≤ sin(cone_bottom) ⟺ both lengths ≥ ℓ √(2 (1 − sin cone_bottom)).
-    The upper end, 3ℓ, is never reached (both sites are ℓ from the ball's centre).
+    apart, φ the rod's angle from its socket: φ ≤ cone_top ⟺ length ≥ 2ℓ cos(cone_top / 2). The upper
+    end, 3ℓ, is never reached (both sites are ℓ from the ball's centre).
+    ``end``: sites B + ℓ n (rod) and B + ℓ a (crank, a its hinge axis) are ℓ √(2 (1 − n·a)) apart: the
+    misalignment |n·a| ≤ sin(cone_bottom) ⟺ ℓ √(2 (1 − sin cone_bottom)) ≤ length ≤ ℓ √(2 (1 + sin cone_bottom)).
     """
     ell = CONE_SITE_FRACTION * geometry.L
     top = 2.0 * ell * np.cos(0.5 * geometry.cone_top)
-    bottom = ell * np.sqrt(2.0 * (1.0 - np.sin(geometry.cone_bottom)))
-    return {"top": (float(top), 3.0 * ell), "out": (float(bottom), 3.0 * ell), "in": (float(bottom), 3.0 * ell)}
+    s = np.sin(geometry.cone_bottom)
+    return {
+        "top": (float(top), 3.0 * ell),
+        "end": (float(ell * np.sqrt(2.0 * (1.0 - s))), float(ell * np.sqrt(2.0 * (1.0 + s)))),
+    }
 
 
 def spec(geometry: rss6.Geometry = rss6.REFERENCE) -> mujoco.MjSpec:
@@ -143,8 +146,7 @@ def spec(geometry: rss6.Geometry = rss6.REFERENCE) -> mujoco.MjSpec:
         s.geom(f"crank{i}_arm").mass = _ARM_MASS_PER_M * g.r
         s.geom(f"crank{i}_collision").fromto = arm
         s.site(f"crank{i}_tip").pos = (g.r, 0.0, 0.0)
-        s.site(f"crank{i}_cone_out").pos = (g.r, 0.0, ell)
-        s.site(f"crank{i}_cone_in").pos = (g.r, 0.0, -ell)
+        s.site(f"crank{i}_cone").pos = (g.r, 0.0, ell)
 
         rod = s.body(f"rod{i}")
         rod.pos = (g.r, 0.0, 0.0)

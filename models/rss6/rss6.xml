@@ -159,8 +159,7 @@
         <geom name="crank1_arm" class="rss6_arm"/>
         <geom name="crank1_collision" class="rss6_arm_collision"/>
         <site name="crank1_tip" class="rss6_marker" pos="0.04 0 0"/>
-        <site name="crank1_cone_out" class="rss6_cone" pos="0.04 0 0.04"/>
-        <site name="crank1_cone_in" class="rss6_cone" pos="0.04 0 -0.04"/>
+        <site name="crank1_cone" class="rss6_cone" pos="0.04 0 0.04"/>
         <!-- rod 1: z along the home rod direction, which leans 17.3 deg out of the crank plane toward the centre -->
         <body name="rod1" pos="0.04 0 0" quat="0.074835062 0.0550272 0.589839132 0.802160532">
           <joint name="rod1" class="rss6_rod_ball"/>
@@ -180,8 +179,7 @@
         <geom name="crank2_arm" class="rss6_arm"/>
         <geom name="crank2_collision" class="rss6_arm_collision"/>
         <site name="crank2_tip" class="rss6_marker" pos="0.04 0 0"/>
-        <site name="crank2_cone_out" class="rss6_cone" pos="0.04 0 0.04"/>
-        <site name="crank2_cone_in" class="rss6_cone" pos="0.04 0 -0.04"/>
+        <site name="crank2_cone" class="rss6_cone" pos="0.04 0 0.04"/>
         <!-- rod 2: z along the home rod direction, which leans 17.3 deg out of the crank plane toward the centre -->
         <body name="rod2" pos="0.04 0 0" quat="0.0550272 0.074835062 0.802160532 0.589839132">
           <joint name="rod2" class="rss6_rod_ball"/>
@@ -201,8 +199,7 @@
         <geom name="crank3_arm" class="rss6_arm"/>
         <geom name="crank3_collision" class="rss6_arm_collision"/>
         <site name="crank3_tip" class="rss6_marker" pos="0.04 0 0"/>
-        <site name="crank3_cone_out" class="rss6_cone" pos="0.04 0 0.04"/>
-        <site name="crank3_cone_in" class="rss6_cone" pos="0.04 0 -0.04"/>
+        <site name="crank3_cone" class="rss6_cone" pos="0.04 0 0.04"/>
         <!-- rod 3: z along the home rod direction, which leans 17.3 deg out of the crank plane toward the centre -->
         <body name="rod3" pos="0.04 0 0" quat="0.074835062 0.0550272 0.589839132 0.802160532">
           <joint name="rod3" class="rss6_rod_ball"/>
@@ -222,8 +219,7 @@
         <geom name="crank4_arm" class="rss6_arm"/>
         <geom name="crank4_collision" class="rss6_arm_collision"/>
         <site name="crank4_tip" class="rss6_marker" pos="0.04 0 0"/>
-        <site name="crank4_cone_out" class="rss6_cone" pos="0.04 0 0.04"/>
-        <site name="crank4_cone_in" class="rss6_cone" pos="0.04 0 -0.04"/>
+        <site name="crank4_cone" class="rss6_cone" pos="0.04 0 0.04"/>
         <!-- rod 4: z along the home rod direction, which leans 17.3 deg out of the crank plane toward the centre -->
         <body name="rod4" pos="0.04 0 0" quat="0.0550272 0.074835062 0.802160532 0.589839132">
           <joint name="rod4" class="rss6_rod_ball"/>
@@ -243,8 +239,7 @@
         <geom name="crank5_arm" class="rss6_arm"/>
         <geom name="crank5_collision" class="rss6_arm_collision"/>
         <site name="crank5_tip" class="rss6_marker" pos="0.04 0 0"/>
-        <site name="crank5_cone_out" class="rss6_cone" pos="0.04 0 0.04"/>
-        <site name="crank5_cone_in" class="rss6_cone" pos="0.04 0 -0.04"/>
+        <site name="crank5_cone" class="rss6_cone" pos="0.04 0 0.04"/>
         <!-- rod 5: z along the home rod direction, which leans 17.3 deg out of the crank plane toward the centre -->
         <body name="rod5" pos="0.04 0 0" quat="0.074835062 0.0550272 0.589839132 0.802160532">
           <joint name="rod5" class="rss6_rod_ball"/>
@@ -264,8 +259,7 @@
         <geom name="crank6_arm" class="rss6_arm"/>
         <geom name="crank6_collision" class="rss6_arm_collision"/>
         <site name="crank6_tip" class="rss6_marker" pos="0.04 0 0"/>
-        <site name="crank6_cone_out" class="rss6_cone" pos="0.04 0 0.04"/>
-        <site name="crank6_cone_in" class="rss6_cone" pos="0.04 0 -0.04"/>
+        <site name="crank6_cone" class="rss6_cone" pos="0.04 0 0.04"/>
         <!-- rod 6: z along the home rod direction, which leans 17.3 deg out of the crank plane toward the centre -->
         <body name="rod6" pos="0.04 0 0" quat="0.0550272 0.074835062 0.802160532 0.589839132">
           <joint name="rod6" class="rss6_rod_ball"/>
@@ -331,83 +325,59 @@
     - cone{i}_top: rod site 40 mm below the rod tip, platform site 40 mm out along the socket axis (the
       home rod direction): length 2 l cos(phi/2), phi the rod's angle from the socket. 40 deg cone ->
       length >= 2 * 0.04 * cos(20 deg) = 0.07517541 m.
-    - cone{i}_out / _in: rod site 40 mm up the rod, crank sites 40 mm along +-the hinge axis from the
-      crank tip: length l sqrt(2 (1 -+ n.a)). 40 deg rod-end misalignment -> length >=
-      0.04 sqrt(2 (1 - sin 40 deg)) = 0.03380946 m.
-    The upper end, 3 l = 0.12 m, is never reached (the two sites are both l from the centre).
+    - cone{i}_end: rod site 40 mm up the rod, crank site 40 mm along the hinge axis a from the crank
+      tip: length l sqrt(2 (1 - n.a)), n the rod's direction. 40 deg rod-end misalignment,
+      |n.a| <= sin 40 deg -> 0.04 sqrt(2 (1 -+ sin 40 deg)) = 0.03380946 .. 0.07250462 m.
+    cone{i}_top's upper end, 3 l = 0.12 m, is never reached (both its sites are l from the centre).
   -->
   <tendon>
     <spatial name="cone1_top" class="rss6_cone" range="0.07517541 0.12">
       <site site="rod1_cone_top"/>
       <site site="anchor1_cone"/>
     </spatial>
-    <spatial name="cone1_out" class="rss6_cone" range="0.03380946 0.12">
+    <spatial name="cone1_end" class="rss6_cone" range="0.03380946 0.07250462">
       <site site="rod1_cone_bottom"/>
-      <site site="crank1_cone_out"/>
-    </spatial>
-    <spatial name="cone1_in" class="rss6_cone" range="0.03380946 0.12">
-      <site site="rod1_cone_bottom"/>
-      <site site="crank1_cone_in"/>
+      <site site="crank1_cone"/>
     </spatial>
     <spatial name="cone2_top" class="rss6_cone" range="0.07517541 0.12">
       <site site="rod2_cone_top"/>
       <site site="anchor2_cone"/>
     </spatial>
-    <spatial name="cone2_out" class="rss6_cone" range="0.03380946 0.12">
+    <spatial name="cone2_end" class="rss6_cone" range="0.03380946 0.07250462">
       <site site="rod2_cone_bottom"/>
-      <site site="crank2_cone_out"/>
-    </spatial>
-    <spatial name="cone2_in" class="rss6_cone" range="0.03380946 0.12">
-      <site site="rod2_cone_bottom"/>
-      <site site="crank2_cone_in"/>
+      <site site="crank2_cone"/>
     </spatial>
     <spatial name="cone3_top" class="rss6_cone" range="0.07517541 0.12">
       <site site="rod3_cone_top"/>
       <site site="anchor3_cone"/>
     </spatial>
-    <spatial name="cone3_out" class="rss6_cone" range="0.03380946 0.12">
+    <spatial name="cone3_end" class="rss6_cone" range="0.03380946 0.07250462">
       <site site="rod3_cone_bottom"/>
-      <site site="crank3_cone_out"/>
-    </spatial>
-    <spatial name="cone3_in" class="rss6_cone" range="0.03380946 0.12">
-      <site site="rod3_cone_bottom"/>
-      <site site="crank3_cone_in"/>
+      <site site="crank3_cone"/>
     </spatial>
     <spatial name="cone4_top" class="rss6_cone" range="0.07517541 0.12">
       <site site="rod4_cone_top"/>
       <site site="anchor4_cone"/>
     </spatial>
-    <spatial name="cone4_out" class="rss6_cone" range="0.03380946 0.12">
+    <spatial name="cone4_end" class="rss6_cone" range="0.03380946 0.07250462">
       <site site="rod4_cone_bottom"/>
-      <site site="crank4_cone_out"/>
-    </spatial>
-    <spatial name="cone4_in" class="rss6_cone" range="0.03380946 0.12">
-      <site site="rod4_cone_bottom"/>
-      <site site="crank4_cone_in"/>
+      <site site="crank4_cone"/>
     </spatial>
     <spatial name="cone5_top" class="rss6_cone" range="0.07517541 0.12">
       <site site="rod5_cone_top"/>
       <site site="anchor5_cone"/>
     </spatial>
-    <spatial name="cone5_out" class="rss6_cone" range="0.03380946 0.12">
+    <spatial name="cone5_end" class="rss6_cone" range="0.03380946 0.07250462">
       <site site="rod5_cone_bottom"/>
-      <site site="crank5_cone_out"/>
-    </spatial>
-    <spatial name="cone5_in" class="rss6_cone" range="0.03380946 0.12">
-      <site site="rod5_cone_bottom"/>
-      <site site="crank5_cone_in"/>
+      <site site="crank5_cone"/>
     </spatial>
     <spatial name="cone6_top" class="rss6_cone" range="0.07517541 0.12">
       <site site="rod6_cone_top"/>
       <site site="anchor6_cone"/>
     </spatial>
-    <spatial name="cone6_out" class="rss6_cone" range="0.03380946 0.12">
+    <spatial name="cone6_end" class="rss6_cone" range="0.03380946 0.07250462">
       <site site="rod6_cone_bottom"/>
-      <site site="crank6_cone_out"/>
-    </spatial>
-    <spatial name="cone6_in" class="rss6_cone" range="0.03380946 0.12">
-      <site site="rod6_cone_bottom"/>
-      <site site="crank6_cone_in"/>
+      <site site="crank6_cone"/>
     </spatial>
   </tendon>
 

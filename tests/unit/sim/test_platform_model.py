@@ -122,17 +122,17 @@ def test_cone_tendons_are_the_iks_cone_limits(name):
     model = PM.model(g)
     data = mujoco.MjData(model)
     T, sol = _workspace(g, 20000, seed=31)
-    lo = model.tendon_range[:, 0]
+    lo, hi = model.tendon_range.T
     compared = cone = 0
     for target, theta, reason in zip(T, sol.theta, sol.reason, strict=True):
         P.set_configuration(model, data, target, g, theta=theta)
-        past = (data.ten_length < lo).reshape(6, 3).any(axis=1)
+        past = ((data.ten_length < lo) | (data.ten_length > hi)).reshape(6, 2).any(axis=1)
         known = (reason == P.IKReason.OK) | (reason == P.IKReason.BALL_JOINT_CONE)  # cone state known
         np.testing.assert_array_equal(past[known], reason[known] == P.IKReason.BALL_JOINT_CONE)
         compared += int(known.sum())
         cone += int((reason == P.IKReason.BALL_JOINT_CONE).sum())
         limits = data.efc_type == mujoco.mjtConstraint.mjCNSTR_LIMIT_TENDON
-        assert limits.sum() == int((data.ten_length < lo).sum())  # a violated tendon is a limit row
+        assert limits.sum() == int(((data.ten_length < lo) | (data.ten_length > hi)).sum())  # a limit row each
     assert compared > 1000 and cone > 40  # both sides of the limit were tried
 
 
