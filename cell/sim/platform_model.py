@@ -15,7 +15,7 @@ reference, the rod's idle spin included, and the IK's limits are not of that for
 crank tip limits the rod's angle out of the crank's plane of motion (a band, the pin turning freely with
 the crank) and the top joint is a ``connect`` equality, with no joint to carry a limit. So each limit is a
 limited spatial tendon between two sites at distance ℓ from the ball's centre, one on each side, whose
-length is a function of the joint's angle only (``_cone_tendons``): the MJCF limit is the IK's, exactly,
+length is a function of the joint's angle only (`cone_tendon_ranges`): the MJCF limit is the IK's, exactly,
 and the spin does not count.
 """
 
