@@ -44,7 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI. Returns the exit code: 0 ok, 1 ran but the result is not valid (or the simulation hit a
-    physics fault), 2 bad input."""
+    physics fault), 2 bad input, 3 internal error, 130 interrupted, 141 the output's reader left."""
     try:
         parser = build_parser()  # imports every command's modules: a Ctrl-C here is one line too
     except KeyboardInterrupt:
@@ -68,6 +68,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CellError as exc:
         print(f"cell: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # The reader left (`cell ... | head`): stop quietly, as a SIGPIPE'd tool does, and keep the interpreter's
+        # final flush of stdout from failing again (Python docs, "Note on SIGPIPE").
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except Exception as exc:  # the last line of defence: one line, the traceback in a crash file
         crash = _crash_file(exc)
         print(f"cell: internal error: {type(exc).__name__}: {_short(str(exc))} (details in {crash})", file=sys.stderr)

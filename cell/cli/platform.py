@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 
+from cell.cli import machine
 from cell.config import finite_option
 from cell.math import se3
 from cell.robots import rss6
@@ -21,7 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     ik.add_argument("--y-mm", type=float, default=0.0, help="top frame y in the base frame")
     assert rss6.REFERENCE.home_height is not None  # set by Geometry.__post_init__
     home_mm = rss6.REFERENCE.home_height * 1e3
-    ik.add_argument("--z-mm", type=float, default=None, help=f"top frame z (default: home, {home_mm:.3f})")
+    ik.add_argument(
+        "--z-mm", type=float, default=None, help=f"top frame z (default: home; {home_mm:.3f} on the reference platform)"
+    )
     ik.add_argument("--roll-deg", type=float, default=0.0, help="rotation about the base x axis")
     ik.add_argument("--pitch-deg", type=float, default=0.0, help="rotation about the base y axis")
     ik.add_argument("--yaw-deg", type=float, default=0.0, help="rotation about the base z (R = Rz Ry Rx)")
@@ -31,11 +34,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="use the paper's compensation pose (4 deg about x, +13 mm y, +8 mm z from home; docs/spec.md §7)",
     )
     ik.add_argument("--json", action="store_true", help="print one JSON object")
+    machine.add_option(ik)
     ik.set_defaults(func=_ik)
 
     fk = cmds.add_parser("fk", help="top pose [mm, deg] from six crank angles [deg]")
     fk.add_argument("--theta-deg", type=float, nargs=6, required=True, metavar="DEG", help="crank angles 1..6")
     fk.add_argument("--json", action="store_true", help="print one JSON object")
+    machine.add_option(fk)
     fk.set_defaults(func=_fk)
 
 
@@ -63,7 +68,7 @@ def _degrees(values: np.ndarray) -> list[float | None]:
 
 
 def _ik(args: argparse.Namespace) -> int:
-    g = rss6.REFERENCE
+    g, _ = machine.machine(args)
     for name in ("x_mm", "y_mm", "z_mm", "roll_deg", "pitch_deg", "yaw_deg"):
         if getattr(args, name) is not None:  # the platform moves tens of mm and degrees; more is a typo
             finite_option("--" + name.replace("_", "-"), getattr(args, name), 1000.0 if name.endswith("mm") else 360.0)
@@ -95,7 +100,8 @@ def _ik(args: argparse.Namespace) -> int:
 
 def _fk(args: argparse.Namespace) -> int:
     theta = np.deg2rad(np.asarray(finite_option("--theta-deg", args.theta_deg, 360.0)))
-    sol = rss6.fk(theta)
+    g, _ = machine.machine(args)
+    sol = rss6.fk(theta, geometry=g)
     status = rss6.FKStatus(int(sol.status[0]))
     pose = _pose_dict(sol.pose[0])
     out = {

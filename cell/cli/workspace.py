@@ -13,12 +13,14 @@ from matplotlib.colors import ListedColormap
 from matplotlib.patches import Patch
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
+from cell.cli import machine
 from cell.cli.progress import step_bar
 from cell.errors import ConfigError
 from cell.figures import figure, save_png
 from cell.math import se3
 from cell.output import atomic_dir
 from cell.robots import rss6
+from cell.sim.workcell import Layout
 from cell.study import workspace as ws
 
 #: Planes of the cross-section figure, each through home.
@@ -59,6 +61,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _criteria_options(p: argparse.ArgumentParser) -> None:
+    machine.add_option(p)
     default = ws.Criteria()
     p.add_argument(
         "--min-b",
@@ -111,7 +114,9 @@ def limits_table(limits: ws.Limits) -> str:
 
 
 def _limits(args: argparse.Namespace) -> int:
-    limits = ws.limits(_criteria(args))
+    criteria = _criteria(args)
+    geometry, _ = machine.machine(args)
+    limits = ws.limits(criteria, geometry)
     if args.json:
         print(json.dumps(limits.as_dict(), indent=2))
     else:
@@ -160,6 +165,8 @@ def compute(
     spacing: float,
     subdivisions: int,
     progress: Callable[[str], None] | None = None,
+    geometry: rss6.Geometry = rss6.REFERENCE,
+    layout: Layout | None = None,
 ) -> dict:
     """Everything `cell workspace plot` draws and writes: results objects and the JSON summary.
 
@@ -169,9 +176,11 @@ def compute(
         spacing: Grid spacing of the volume counts [m].
         subdivisions: Icosphere subdivisions of the mesh.
         progress: Called with the name of each of `COMPUTE_STEPS` as it starts.
+        geometry: The platform (default: the reference one).
+        layout: Where the robots stand, for the collaborative section (None: the default layout).
     """
     step = progress or (lambda name: None)
-    g = rss6.REFERENCE
+    g = geometry
     step(COMPUTE_STEPS[0])
     limits = ws.limits(criteria, g)
     step(COMPUTE_STEPS[1])
@@ -179,7 +188,7 @@ def compute(
     step(COMPUTE_STEPS[2])
     coarse = ws.surface(None, g, subdivisions=subdivisions - 1)
     step(COMPUTE_STEPS[3])
-    # The reference platform's workspace is not empty, and its home height is set by Geometry.
+    # A platform that stands at home (scenario.home_fault) has a workspace; Geometry sets its home height.
     assert home.surface is not None and coarse is not None and g.home_height is not None
     lower, upper = ws.bounding_box(home.surface, 2 * spacing)
     mc, mc_err = ws.monte_carlo_volume(None, lower, upper, MONTE_CARLO_SAMPLES, g, seed=0)
@@ -202,13 +211,14 @@ def compute(
     line_section = ws.section(None, MAP_PLANE, g, rays=CROSSING_LINES)
     crossings = ws.crossing_lines(g.home, ws.boundary_poses(line_section), g)
     step(COMPUTE_STEPS[10])
-    collab = ws.collaborative_section(None, g)
+    collab = ws.collaborative_section(layout, g)
 
     kinds = [c.kind.name for c in crossings]
     v = smap.valid
     # The mesh inscribes the boundary, so its error falls ~4x per subdivision: Richardson's estimate.
     extrapolated = home.mesh_volume + (home.mesh_volume - coarse.volume) / 3.0
     summary = {
+        "platform_mm": {f"{name}_mm": getattr(g, name) * _MM for name in ("b", "d", "a", "c", "r", "L")},
         "home_height_mm": g.home_height * _MM,
         "limits": limits.as_dict(),
         "volume": {
@@ -260,15 +270,17 @@ def compute(
         "crossings": crossings,
         "collab": collab,
         "box_rpy": box_rpy,
+        "geometry": g,
     }
 
 
 _REASON_COLOURS = ("#d9f0d3", "#bdbdbd", "#fdae61", "#c2a5cf")  # inside, out of reach, crank limit, cone
 
 
-def _reason_grid(plane: str, half: float, spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _reason_grid(
+    plane: str, half: float, spacing: float, g: rss6.Geometry
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(s, t, code) over a plane through home: 0 inside, else the worst leg's `IKReason` by priority."""
-    g = rss6.REFERENCE
     u, v = ws.plane_axes(plane)
     s = np.arange(-half, half + spacing / 2, spacing)
     S, Tt = np.meshgrid(s, s)
@@ -286,7 +298,7 @@ def plot_sections(path: Path, result: dict) -> None:
     tilt = result["summary"]["maximum_workspace"]["euler_box"]["half_width_deg"]
     for i, plane in enumerate(SECTION_PLANES):
         ax = fig.add_subplot(1, 3, i + 1)
-        s, t, code = _reason_grid(plane, 0.1, 1e-3)
+        s, t, code = _reason_grid(plane, 0.1, 1e-3, result["geometry"])
         ax.pcolormesh(
             s * _MM,
             t * _MM,
@@ -412,7 +424,7 @@ def plot_collaborative(path: Path, result: dict) -> None:
 
 def plot_surface(path: Path, result: dict) -> None:
     fig = figure(10.0, 5.0)
-    home = np.asarray(rss6.REFERENCE.home[:3, 3])
+    home = np.asarray(result["geometry"].home[:3, 3])
     for i, (vol, title) in enumerate(
         ((result["home"], "level (φ = θ = ψ = 0)"), (result["box"], "maximum workspace over the orientation box"))
     ):
@@ -445,6 +457,7 @@ def _plot(args: argparse.Namespace) -> int:
         raise ConfigError(None, "--spacing-mm", args.spacing_mm, "a spacing in [0.5, 5] mm")
     if not 3 <= args.subdivisions <= 6:
         raise ConfigError(None, "--subdivisions", args.subdivisions, "an integer in [3, 6]")
+    geometry, layout = machine.machine(args)
     with step_bar("workspace", total=len(COMPUTE_STEPS) + 1) as progress:
         result = compute(
             criteria,
@@ -452,6 +465,8 @@ def _plot(args: argparse.Namespace) -> int:
             spacing=args.spacing_mm * 1e-3,
             subdivisions=args.subdivisions,
             progress=progress,
+            geometry=geometry,
+            layout=layout,
         )
         progress("figures")
         with atomic_dir(args.out, command="cell workspace plot") as tmp:

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +15,7 @@ from cell.bench import platform as platform_bench
 from cell.cli import app
 from cell.math import se3
 from cell.robots import rss6 as P
+from cell.study import workspace
 
 
 def _run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
@@ -63,3 +67,54 @@ def test_bench_rows_are_measured() -> None:
     assert all(np.isfinite(r.value) and r.value > 0 for r in rows.values())
     assert rows["platform_fk_us_median"].extra["converged"] == 1.0
     assert rows["platform_fk_us_median"].extra["median_iterations"] >= 2
+
+
+def _short_rods(tmp_path: Path) -> Path:
+    f = tmp_path / "short_rods.toml"
+    f.write_text('name = "short_rods"\n[mandrel]\nkind = "plane"\n[platform]\nL_mm = 150\n')
+    return f
+
+
+def test_the_scenario_platform_is_the_one_ik_and_fk_solve(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    g = P.Geometry(L=0.150)
+    f = str(_short_rods(tmp_path))
+    code, out = _run(["platform", "ik", "--json", "--x-mm", "5", "--scenario", f], capsys)
+    ik = json.loads(out)
+    assert code == 0
+    assert g.home_height is not None and ik["pose"]["z_mm"] == pytest.approx(g.home_height * 1e3, abs=1e-9)
+    T = se3.from_xyz_rpy(np.array([5e-3, 0.0, g.home_height]), np.zeros(3))
+    np.testing.assert_allclose(ik["theta_deg"], np.rad2deg(P.ik(T, g).theta[0]), atol=1e-12)
+    code, out = _run(["platform", "fk", "--json", "--scenario", f, "--theta-deg", *map(str, ik["theta_deg"])], capsys)
+    assert code == 0 and json.loads(out)["pose"]["x_mm"] == pytest.approx(5.0, abs=1e-7)
+
+
+def test_workspace_limits_follow_the_scenario_platform(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code, out = _run(["workspace", "limits", "--json", "--scenario", str(_short_rods(tmp_path))], capsys)
+    assert code == 0
+    assert json.loads(out) == workspace.limits(workspace.Criteria(), P.Geometry(L=0.150)).as_dict()
+
+
+def test_a_missing_scenario_is_one_line_and_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code = app.main(["platform", "ik", "--scenario", str(tmp_path / "none.toml")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "none.toml" in err
+
+
+def test_a_reader_that_leaves_early_is_no_internal_error() -> None:
+    # `cell platform ik --json | head -1`: the pipe closes before cell writes; cell stops quietly (141).
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sys, time; time.sleep(1.5); from cell.cli import main; sys.exit(main())",
+            "platform",
+            "ik",
+            "--json",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=60) == 141 and err == ""
