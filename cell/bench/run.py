@@ -1,4 +1,5 @@
-"""Scenario runner speed: real-time factor of `bowl.toml`, and the runner's overhead over bare mj_step."""
+"""Scenario runner speed: real-time factor of `bowl.toml` with the roller pressing under force control,
+and the runner's overhead over bare mj_step."""
 
 from __future__ import annotations
 
@@ -9,16 +10,17 @@ import mujoco
 
 from cell.bench import Row
 from cell.resources import scenarios_path
-from cell.sim import runner
+from cell.sim import compaction, runner
 from cell.study import pipeline, scenario
 
 
 def rows(repeats: int) -> list[Row]:
     sc = scenario.load(scenarios_path() / "bowl.toml")
-    _, program, cell = pipeline.plan(sc)
+    path, program, cell = pipeline.plan(sc)
+    program, press = compaction.with_presses(program, sc.process.ramp)
     factors, overheads = [], []
     for _ in range(max(1, min(repeats, 3))):
-        log = runner.run(cell, program, sc.simulation)
+        log = pipeline.simulate(sc, cell, path, program, press)
         factors.append(log.sim_time / log.wall_time)
         data = mujoco.MjData(cell.model)
         runner.reset_home(cell, data, program.q[0])
@@ -33,14 +35,19 @@ def rows(repeats: int) -> list[Row]:
             "run_realtime_factor",
             statistics.median(factors),
             "x",
-            goal=20.0,
-            extra={"scenario": "bowl.toml", "sim_time_s": log.sim_time, "samples": factors},
+            goal=15.0,
+            extra={
+                "scenario": "bowl.toml",
+                "compaction_force_n": sc.process.force,
+                "sim_time_s": log.sim_time,
+                "samples": factors,
+            },
         ),
         Row(
             "runner_overhead",
             statistics.median(overheads),
             "ratio",
-            goal=1.25,
+            goal=1.3,
             higher_is_better=False,
             extra={"samples": overheads},
         ),

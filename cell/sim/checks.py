@@ -16,6 +16,7 @@ import numpy as np
 
 from cell import faults
 from cell.robots import chains, rss6
+from cell.sim import roller
 
 if TYPE_CHECKING:  # annotations only: the checks load neither the mandrels nor the composer
     from cell.mandrels import Mandrel
@@ -66,16 +67,23 @@ def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.einsum("ij,ij->i", a, b))
 
 
-def collisions(model: mujoco.MjModel, data: mujoco.MjData) -> list[tuple[str, str, float]]:
-    """Every active contact as (geom1, geom2, distance [m]).
+def collisions(
+    model: mujoco.MjModel, data: mujoco.MjData, skip: np.ndarray | None = None
+) -> list[tuple[str, str, float]]:
+    """Every active contact as (geom1, geom2, distance [m]), but the roller's segments on the mandrel.
 
-    The roller never appears with the mandrel: their contact bits are disjoint by construction
-    (`cell.sim.workcell`), because compaction is checked geometrically rather than simulated. Any contact
-    that exists is therefore a collision.
+    The segments press on the mandrel (`cell.sim.roller`): that contact is compaction. Any other contact
+    is a collision.
+
+    Args:
+        skip: (ngeom, ngeom) bool pairs to leave out; default `cell.sim.roller.compaction_pairs(model)`.
     """
+    skip = roller.compaction_pairs(model) if skip is None else skip
     out = []
     for i in range(data.ncon):
         c = data.contact[i]
+        if skip[c.geom[0], c.geom[1]]:
+            continue
         out.append((geom_label(model, c.geom[0]), geom_label(model, c.geom[1]), float(c.dist)))
     return out
 
@@ -121,10 +129,11 @@ def static_collisions(
     model = cell.model
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    skip = roller.compaction_pairs(model)
     out: list[tuple[int, str, str, float]] = []
     for i in range(0, len(q), every):
         data.qpos[cell.arm_qpos] = q[i, :6]
         data.qpos[cell.stage_qpos] = q[i, 12]
         rss6.set_configuration(model, data, top[i], cell.config.geometry, theta=q[i, 6:12], prefix="platform/")
-        out.extend((i, a, b, d) for a, b, d in collisions(model, data))
+        out.extend((i, a, b, d) for a, b, d in collisions(model, data, skip))
     return out

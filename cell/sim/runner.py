@@ -20,7 +20,8 @@ from cell.errors import PhysicsError
 from cell.math import se3
 from cell.planning.program import Program
 from cell.robots import chains, rss6
-from cell.sim import checks
+from cell.sim import checks, compaction
+from cell.sim import roller as roller_model
 from cell.sim.workcell import Workcell
 
 
@@ -42,7 +43,8 @@ class RunLog:
     """What the runner recorded, one row per control step (K rows).
 
     Attributes:
-        t: (K,) [s]. q_target, q_actual: (K, 13) [rad] (arm, cranks, stage).
+        t: (K,) [s]. q_target, q_actual: (K, 13) [rad] (arm, cranks, stage); q_target includes the
+            arm's press offsets (`cell.sim.compaction`), not the feed-forward of the servos' deflection.
         qpos: (K, nq) the whole simulated state's positions, for replay (`cell render`).
         tool_pos, tool_quat: tool site in the world, (K, 3) [m], (K, 4) scalar first.
         mandrel_pos, mandrel_quat: mandrel site in the world.
@@ -75,6 +77,15 @@ class RunLog:
     wall_time: float = 0.0
     steps: int = 0
     tow_on: np.ndarray | None = None
+    # --- compaction (cell.sim.compaction) ---
+    #: segment_force: (K, n) each roller segment's force on the part [N]; force_set: (K,) set force [N];
+    #: press: (K,) press level in [0, 1] (0 in the air, 1 while laying).
+    segment_force: np.ndarray | None = None
+    force_set: np.ndarray | None = None
+    press: np.ndarray | None = None
+    #: segment_laid: (K, n) the segments the force law counts: those pressing a laid tow
+    #: (`compaction.Expected.laid`); force_set is asked of them.
+    segment_laid: np.ndarray | None = None
 
     @property
     def sim_time(self) -> float:
@@ -95,6 +106,10 @@ def run(
     program: Program,
     settings: SimSettings | None = None,
     progress: Callable[[float], None] | None = None,
+    force: compaction.ForceSettings | None = None,
+    press: np.ndarray | None = None,
+    disturb: Callable[[float, mujoco.MjModel, mujoco.MjData], None] | None = None,
+    expected: compaction.Expected | None = None,
 ) -> RunLog:
     """Simulate a program.
 
@@ -103,6 +118,11 @@ def run(
         program: The timed joint targets.
         settings: Fault bounds.
         progress: Called with the fraction done, now and then.
+        force: Compaction force control (None or a zero force: the arm follows the program only).
+        press: Press level per program sample, (K,) in [0, 1] (`compaction.with_presses`).
+        disturb: Called as disturb(t, model, data) every control step (tests: take the mandrel away).
+        expected: The contact expected on the planned surface per program sample
+            (`compaction.expected_contact`): press depth and wrench feed-forward. None: a flat part.
 
     Raises:
         PhysicsError: on a MuJoCo warning, a NaN, or a chain residual over its bound.
@@ -142,8 +162,48 @@ def run(
         / kp[6:12]
     )
 
+    # --- compaction: load feed-forward and PI force law along the tool normal ---
+    press_level = np.r_[press, np.zeros(settle)] if press is not None else np.zeros(k_total)
+    law = None
+    pressing = np.flatnonzero(press_level > 0.0)
+    n_seg = cell.roller.roller.segments if cell.roller is not None else 0
+    # The segments the law counts (those pressing a laid tow) and the share of the set force asked of them.
+    laid = np.ones((k_total, n_seg), bool)
+    share = np.ones(k_total)
+    if expected is not None:
+        laid = np.vstack([expected.laid, np.repeat(expected.laid[-1:], settle, axis=0)])
+        share = np.r_[expected.share, np.full(settle, expected.share[-1])]
+    level = press_level * share  # the law's level: the asked force over the set force
+    if force is not None and force.force > 0.0 and cell.roller is not None and len(pressing):
+        law = compaction.ForceLaw(force, cell.roller.roller, dt)
+        load = compaction.arm_load(cell, q_cmd[pressing, :6])
+        direction = np.zeros((k_total, 6))
+        direction[pressing] = load.direction
+        if expected is not None:
+            depth = np.r_[expected.depth, np.full(settle, expected.depth[-1])][pressing]
+            wrench = np.vstack([expected.wrench, np.repeat(expected.wrench[-1:], settle, axis=0)])[pressing]
+        else:
+            depth = np.full(len(pressing), cell.roller.roller.deflection(force.force))
+            wrench = np.zeros((len(pressing), 6))
+            wrench[:, 2] = -1.0  # the part pushes back along −z_tool
+        # The servos' static deflection under the roller's wrench, per newton of set force: τ / kp.
+        deflection = np.zeros((k_total, 6))
+        deflection[pressing] = load.torques(wrench) / kp[:6]
+        # The platform's cranks hold the roller's push on the mandrel too (per newton of set force).
+        tops = np.concatenate([program.top, np.repeat(program.top[-1:], settle, axis=0)])[pressing]
+        crank_load = np.zeros((k_total, 6))
+        crank_load[pressing] = compaction.platform_torques(cell, q_cmd[pressing, 6:12], tops, load, wrench) / kp[6:12]
+        # The press depth exactly (IK); the PI's small correction goes along J⁻¹ [z; 0].
+        deep = np.zeros((k_total, 6))
+        deep[pressing] = compaction.press_joints(q_cmd[pressing, :6], cell.chain.tool, depth)
+    force_set = np.zeros(k_total)
+    press_q = np.zeros((k_total, 6))  # the arm's press offsets (the servos' load deflection excluded)
+    skip = roller_model.compaction_pairs(model)
+    pressing_contacts = 0
+
     reset_home(cell, data, program.q[0])
     act, qadr = cell.actuators, cell.joint_qpos
+    arm_act, crank_act = act[:6], act[6:12]
     sens = cell.sensor_slices
     log_q = np.empty((k_total, 13))
     log_qpos = np.empty((k_total, model.nq))
@@ -165,18 +225,29 @@ def run(
     mujoco.mj_step1(model, data)
     for k in range(1, k_total):
         data.ctrl[act] = ctrl[k]
+        if disturb is not None:
+            disturb(k * dt, model, data)
+        if law is not None and (level[k] > 0.0 or law.integral):
+            measured = float(cell.roller.forces(data.sensordata)[laid[k]].sum())
+            target, correction = law.update(level[k], measured)
+            force_set[k] = target
+            press_q[k] = press_level[k] * deep[k] + correction * direction[k]
+            fed = press_level[k] * law.settings.force  # the whole roller's expected force (laid or not)
+            data.ctrl[arm_act] += fed * deflection[k] + press_q[k]
+            data.ctrl[crank_act] += fed * crank_load[k]
         mujoco.mj_step2(model, data)
-        if nsub > 1:
-            mujoco.mj_step(model, data, nsub - 1)
+        # Contacts are read at every physics step (each mj_step detects those of the state it starts from);
+        # between control steps only when there are more than the roller's pressing contacts last seen.
+        for _ in range(nsub - 1):
+            mujoco.mj_step(model, data)
+            if data.ncon > pressing_contacts:
+                pressing_contacts = _record_contacts(model, data, skip, seen)
         mujoco.mj_step1(model, data)
         log_q[k] = data.qpos[qadr]
         log_qpos[k] = data.qpos
         log_s[k] = data.sensordata
         residual[k] = chains.chain_gap(data, sites)
-        if data.ncon:
-            for g1, g2, dist in checks.collisions(model, data):
-                entry = seen.setdefault((g1, g2), [data.time, dist])
-                entry[1] = min(entry[1], dist)
+        pressing_contacts = _record_contacts(model, data, skip, seen) if data.ncon else 0
         # Warning counters persist, so reading them every few steps still catches every fault.
         if k % 16 == 0 or k == k_total - 1 or residual[k] > settings.max_chain_residual:
             _check_faults(data, residual[k], settings, k * dt)
@@ -187,9 +258,11 @@ def run(
         progress(1.0)
     pad = np.zeros(settle, dtype=bool)
     target_rel = np.concatenate([program.rel, np.repeat(program.rel[-1:], settle, axis=0)])
+    q_target = q_cmd.copy()
+    q_target[:, :6] += press_q
     return RunLog(
         t=t_sim,
-        q_target=q_cmd,
+        q_target=q_target,
         q_actual=log_q,
         qpos=log_qpos,
         tool_pos=log_s[:, sens["tool_pos"]],
@@ -206,7 +279,27 @@ def run(
         warnings=faults.warnings(data),
         wall_time=wall,
         steps=(k_total - 1) * nsub,
+        segment_force=cell.roller.forces(log_s) if cell.roller is not None else None,
+        force_set=force_set,
+        press=press_level,
+        segment_laid=laid if expected is not None else None,
     )
+
+
+def _record_contacts(model: mujoco.MjModel, data: mujoco.MjData, skip: np.ndarray, seen: dict) -> int:
+    """Add every contact that is not the roller pressing on the mandrel to `seen` as a collision; return
+    the number of pressing contacts."""
+    geom = data.contact.geom
+    hit = ~skip[geom[:, 0], geom[:, 1]]
+    pressing = int(len(hit) - hit.sum())
+    if not hit.any():
+        return pressing
+    for i in np.flatnonzero(hit):
+        g1, g2 = geom[i]
+        dist = float(data.contact.dist[i])
+        entry = seen.setdefault((checks.geom_label(model, g1), checks.geom_label(model, g2)), [data.time, dist])
+        entry[1] = min(entry[1], dist)
+    return pressing
 
 
 def stage_inertia(cell: Workcell) -> float:

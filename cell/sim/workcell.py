@@ -28,12 +28,15 @@ from cell.math import se3
 from cell.planning.decompose import Chain
 from cell.resources import models_path
 from cell.robots import afp_head, rss6, vp6242
+from cell.sim import roller as roller_model
 
 ARM_XML = models_path() / "denso_vp6242" / "vp6242.xml"
 HEAD_XML = models_path() / "afp_head" / "afp_head.xml"
 PLATFORM_XML = models_path() / "rss6" / "rss6.xml"
 STAGE_XML = models_path() / "rotary_stage" / "rotary_stage.xml"
 
+#: Roller axle centre in the head frame [m]: the tool site less one radius along z.
+ROLLER_AXLE = (0.0, 0.0, afp_head.TOOL_OFFSET - afp_head.ROLLER_RADIUS)
 #: `stage_base` -> `chuck_face` of `models/rotary_stage` at stage angle 0 [m].
 STAGE_TO_CHUCK = 0.058 + 0.053
 
@@ -81,6 +84,8 @@ class CellConfig:
         lock_platform: True: the cranks are held at home by joint equalities (the 7-DOF machine of today).
         timestep: Physics time step [s].
         geometry: Platform geometry.
+        roller_segments: Compliant roller segments across the width (`cell.sim.roller`), one per tow.
+        compaction_force: Set compaction force the segments' springs are set for [N].
     """
 
     layout: Layout = field(default_factory=Layout)
@@ -89,6 +94,15 @@ class CellConfig:
     lock_platform: bool = False
     timestep: float = 1e-3
     geometry: rss6.Geometry = field(default_factory=rss6.Geometry)
+    roller_segments: int = 4
+    compaction_force: float = 50.0
+
+    @property
+    def roller(self) -> roller_model.Roller:
+        """The compliant roller of this cell, set for its compaction force."""
+        return roller_model.segmented_roller(
+            self.course_width, self.roller_segments, afp_head.ROLLER_RADIUS, self.compaction_force
+        )
 
 
 def _load(path: str | Path) -> mujoco.MjSpec:
@@ -120,6 +134,9 @@ def build_spec(config: CellConfig) -> mujoco.MjSpec:
     spec.modelname = "afp_cell"
     spec.option.timestep = config.timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    # One contact point per convex pair: multi-CCD's several points wander along a roller segment on a
+    # flat face and kick the segment (a 10 N spike for one step on a plate); a segment is 6 mm wide.
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_MULTICCD
     spec.compiler.autolimits = True
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960
@@ -141,9 +158,7 @@ def build_spec(config: CellConfig) -> mujoco.MjSpec:
     _set_pose(arm_frame, config.layout.world_T_arm)
     arm_spec = _load(ARM_XML)
     head_spec = _load(HEAD_XML)
-    roller_half = 0.5 * config.course_width
-    for name in ("roller_visual", "roller_collision"):
-        head_spec.geom(name).size = (afp_head.ROLLER_RADIUS, roller_half, 0.0)
+    roller_model.add_to_head(head_spec, config.roller, np.asarray(ROLLER_AXLE))
     # The controller's gravity feed-forward knows the head as its payload, as on the real robot.
     head_spec.body("head").gravcomp = 1.0
     arm_spec.site("attachment_site").attach_body(head_spec.body("head"), "head/", "")
@@ -186,10 +201,13 @@ def build_spec(config: CellConfig) -> mujoco.MjSpec:
             name=f"tool_in_mandrel_{suffix}",
             type=kind,
             objtype=mujoco.mjtObj.mjOBJ_SITE,
-            objname="arm/head/tool",
+            # The roller's contact line, which the segments' deflection carries back from the head's tool site.
+            objname=f"arm/head/{roller_model.CONTACT_SITE}",
             reftype=mujoco.mjtObj.mjOBJ_SITE,
             refname="platform/stage/mandrel",
         )
+
+    roller_model.add_sensors(spec, config.roller, "arm/head/")
 
     if config.lock_platform:
         home = config.geometry.home_theta
@@ -211,18 +229,16 @@ def build_spec(config: CellConfig) -> mujoco.MjSpec:
 
 
 def _set_contact_bits(spec: mujoco.MjSpec) -> None:
-    """Roller and mandrel get disjoint contact bits: every other pair collides as its models say.
+    """The roller's segments press on the mandrel; every other pair collides as its models say.
 
     contact happens where (contype1 & conaffinity2) or (contype2 & conaffinity1). Cell geoms use bit 1,
-    the platform's chains bit 2 (see models/rss6). The roller takes contype 8 and the mandrel contype 4,
-    both with conaffinity 3, so they touch everything but each other: compaction is checked
-    geometrically (cell.sim.checks), and any contact left is a collision.
+    the platform's chains bit 2 (see models/rss6). The segments take contype 8 with conaffinity 3
+    (`cell.sim.roller`); the mandrel takes contype 4 and conaffinity 3 | 8, so it touches the segments
+    (the compaction contact) and everything else (a collision), and the segments touch each other not.
     """
-    roller = spec.geom("arm/head/roller_collision")
-    roller.contype, roller.conaffinity = 8, 3
     for geom in spec.body("platform/stage/mandrel_mount").find_all(mujoco.mjtObj.mjOBJ_GEOM):
         if geom.contype or geom.conaffinity:
-            geom.contype, geom.conaffinity = 4, 3
+            geom.contype, geom.conaffinity = 4, 3 | roller_model.SEGMENT_CONTYPE
 
 
 def _add_home_key(spec: mujoco.MjSpec, model: mujoco.MjModel, config: CellConfig) -> None:
@@ -289,6 +305,7 @@ def compile_cell(config: CellConfig | None = None) -> Workcell:
         actuators=_actuators_for(model, joints),
         sensor_slices=slices,
         chain=_chain(model, config),
+        roller=roller_model.index(model, config.roller, "arm/head/"),
     )
     return cell
 
@@ -327,6 +344,7 @@ class Workcell:
         actuators: Their actuator ids, (13,).
         sensor_slices: `sensordata` slices of the tool, mandrel and tool-in-mandrel sensors.
         chain: Constant transforms for the decomposition.
+        roller: The compliant roller's segments (`cell.sim.roller`).
     """
 
     model: mujoco.MjModel
@@ -335,6 +353,7 @@ class Workcell:
     actuators: np.ndarray
     sensor_slices: dict
     chain: Chain
+    roller: roller_model.RollerIndex | None = None
 
     @property
     def arm_qpos(self) -> np.ndarray:

@@ -22,9 +22,9 @@ from cell.layup.quality import process_checks as quality_checks
 from cell.math import se3
 from cell.planning.decompose import Chain, Course, Mode, WaypointFailure, tool_in_mandrel
 from cell.planning.program import JOINTS, Program, build
-from cell.sim import checks, runner
+from cell.sim import checks, clearance, compaction, roller, runner
 from cell.sim.workcell import CellConfig, Workcell, compile_cell
-from cell.study.scenario import Scenario
+from cell.study.scenario import Scenario, Tolerances
 
 
 @dataclass(frozen=True)
@@ -107,6 +107,11 @@ class Summary:
             (`Mandrel.normal_model`).
         strategy: Under ``strategy = "auto"`` with several candidates, the choice and every candidate's
             score (`cell.layup.choose`); empty otherwise.
+        compaction: The roller's force and segment figures while laying; None when not simulated.
+        force_capacity: The arm's force capacity at the roller, checked before simulating; None without
+            force control.
+        near_misses: Arm-side / platform-side geom pairs closer than `tolerances.min_clearance_mm` without
+            touching (`min_distance_mm` is their closest approach).
     """
 
     scenario: str
@@ -129,6 +134,9 @@ class Summary:
     simulated: Simulated | None
     surface_normal: str = ""
     strategy: dict = field(default_factory=dict)
+    compaction: Compaction | None = None
+    force_capacity: ForceCapacity | None = None
+    near_misses: tuple[Collision, ...] = ()
 
     def as_dict(self) -> dict[str, object]:
         """The `summary.json` content (simulated figures only for a simulated run), JSON-ready."""
@@ -166,8 +174,14 @@ class Summary:
                     "wall_time_s": self.wall_time_s,
                     "sim_wall_time_s": sim.sim_wall_time_s,
                     "realtime_factor": sim.realtime_factor,
+                    "near_misses": [c.as_dict() for c in self.near_misses],
+                    "min_clearance_mm": min((c.min_distance_mm for c in self.near_misses), default=None),
                 }
             )
+        if self.compaction is not None:
+            out["compaction"] = self.compaction.as_dict()
+        if self.force_capacity is not None:
+            out["force_capacity"] = self.force_capacity.as_dict()
         if self.strategy:
             out["strategy"] = self.strategy
         out.update(
@@ -230,6 +244,8 @@ def cell_config(scenario: Scenario) -> CellConfig:
         layout=scenario.layout,
         mandrel=scenario.mandrel,
         course_width=scenario.layup.course_width,
+        roller_segments=scenario.layup.tows,
+        compaction_force=scenario.process.force,
         lock_platform=scenario.decomposition.mode is Mode.STILL,
         timestep=scenario.timestep,
         geometry=scenario.decomposition.geometry,
@@ -293,17 +309,207 @@ def execute(
     wall0 = time.perf_counter()
     path, program, cell = planned if planned is not None else plan(scenario)
     log = geo = None
+    near: list[tuple[str, str, float, float]] = []
+    # --- compaction: force ramps at each course's ends, and the arm's force capacity before simulating ---
+    force = scenario.process
+    press = None
+    cap = None
     if program.valid:
-        log = runner.run(cell, program, scenario.simulation, progress)
+        program, press = compaction.with_presses(program, force.ramp)
+        if force.force > 0.0:
+            cap = force_capacity(cell, program.q[press > 0.0, :6], force.force)
+    if program.valid and press is not None and (cap is None or cap.ok):
+        log = simulate(scenario, cell, path, program, press, progress)
         log = replace(log, tow_on=tows.state_at(path, np.where(log.layup, log.course, -1), log.target_rel[:, :3, 3]))
         tool_rel = se3.from_pos_quat(log.rel_pos, log.rel_quat)
         geo = checks.geometric(scenario.mandrel, tool_rel, log.target_rel)
-    summary = summarize(scenario, path, program, log, geo, time.perf_counter() - wall0)
+        near = clearance.near_misses(
+            cell.model, log.qpos, log.t, scenario.tolerances.min_clearance, roller.compaction_pairs(cell.model)
+        )
+    summary = summarize(scenario, path, program, log, geo, time.perf_counter() - wall0, near, cap)
     return Outcome(scenario, path, program, log, geo, summary)
+
+
+def simulate(
+    scenario: Scenario,
+    cell: Workcell,
+    path: paths.ToolPath,
+    program: Program,
+    press: np.ndarray,
+    progress: Callable[[float], None] | None = None,
+) -> runner.RunLog:
+    """Simulate a pressed program (`compaction.with_presses`) with the scenario's compaction force.
+
+    The force law counts the segments whose tows the plan lays (`ToolPath.tow_on`): in the holds at a
+    course's ends, the tows' state at its first or last point.
+    """
+    force = scenario.process
+    expected = None
+    if force.force > 0.0 and cell.roller is not None:
+        course = np.where(press > 0.0, program.course, -1)
+        tow_on = tows.state_at(path, course, program.rel[:, :3, 3])
+        laid = compaction.segment_laid(tow_on, cell.roller.roller) & (course >= 0)[:, None]
+        expected = compaction.expected_contact(scenario.mandrel, program.rel, cell.roller.roller, force.force, laid)
+    return runner.run(cell, program, scenario.simulation, progress, force=force, press=press, expected=expected)
+
+
+@dataclass(frozen=True)
+class ForceCapacity:
+    """The arm's compaction force capacity over the pressing poses (J^T F <= tau_max).
+
+    Attributes:
+        set_force_n: The set compaction force [N].
+        min_capacity_n: The smallest largest force the arm can push at the roller over the poses [N]
+            (negative: the arm cannot hold itself there); None without pressing poses.
+        margin_n: min_capacity_n - set_force_n [N].
+        limiting_joint: The joint that limits it (`JOINTS` name); None without pressing poses.
+        ok: The margin is positive.
+        reason: Why the run was refused, "" when ok.
+    """
+
+    set_force_n: float
+    min_capacity_n: float | None
+    margin_n: float
+    limiting_joint: str | None
+    ok: bool
+    reason: str = ""
+
+    def as_dict(self) -> dict[str, object]:
+        """The `summary.json` record."""
+        out: dict[str, object] = {
+            "set_force_n": self.set_force_n,
+            "min_capacity_n": self.min_capacity_n,
+            "margin_n": self.margin_n if np.isfinite(self.margin_n) else None,
+            "limiting_joint": self.limiting_joint,
+            "ok": self.ok,
+        }
+        if self.reason:
+            out["reason"] = self.reason
+        return out
+
+
+def force_capacity(cell: Workcell, q_arm: np.ndarray, force: float) -> ForceCapacity:
+    """The arm's compaction force capacity over the pressing poses, (M, 6) [rad]."""
+    model = cell.model
+    jid = model.actuator_trnid[cell.actuators[:6], 0]
+    tau = np.where(model.jnt_actfrclimited[jid], model.jnt_actfrcrange[jid, 1], np.inf)
+    cap = compaction.capacity(compaction.arm_load(cell, q_arm), tau, force)
+    if not len(cap.force_max):
+        return ForceCapacity(force, None, float("inf"), None, True)
+    joint = JOINTS[int(cap.joint[cap.worst])]
+    least = float(cap.force_max[cap.worst])
+    ok = bool(cap.margin > 0.0)
+    reason = ""
+    if not ok and least < 0.0:
+        g = float(compaction.arm_load(cell, q_arm[cap.worst : cap.worst + 1]).gravity[0, int(cap.joint[cap.worst])])
+        reason = (
+            f"the arm cannot hold itself at {joint}: its gravity torque {abs(g):.4g} N m exceeds its force range "
+            f"{tau[int(cap.joint[cap.worst])]:.4g} N m (pressing pose {cap.worst}); not simulated"
+        )
+    elif not ok:
+        reason = (
+            f"{force:.4g} N is beyond the arm's capacity at {joint}: {least:.4g} N "
+            f"(margin {cap.margin:.4g} N); not simulated"
+        )
+    return ForceCapacity(force, least, cap.margin, joint, ok, reason)
+
+
+@dataclass(frozen=True)
+class Compaction:
+    """The roller's compaction while laying (steps with the head feeding a tow), from the segments' sensors.
+
+    Attributes:
+        set_force_n: The set compaction force [N] (on the whole roller; asked of the laid tows' segments
+            in proportion to their number).
+        min_force_n, max_force_n: Range of the sensed force on the laid tows' segments [N].
+        worst_force_error_pct: Largest |sensed − asked| over asked [%].
+        band_pct: The band allowed (`tolerances.compaction_force_pct`) [%].
+        min_segment_force_n: Smallest force of a laid tow's segment [N].
+        min_segment_force_ratio: Smallest min/max force over the laid tows' segments.
+        segments: Segments of the roller.
+        segments_never_laid: Segments whose tow is never laid in the run.
+        diagnosis: Where the force left its band first, "" when it did not.
+    """
+
+    set_force_n: float
+    min_force_n: float | None
+    max_force_n: float | None
+    worst_force_error_pct: float | None
+    band_pct: float
+    min_segment_force_n: float | None
+    min_segment_force_ratio: float | None
+    segments: int
+    segments_never_laid: int
+    diagnosis: str = ""
+
+    def as_dict(self) -> dict[str, object]:
+        """The `summary.json` record."""
+        out: dict[str, object] = dict(self.__dict__)
+        if not self.diagnosis:
+            del out["diagnosis"]
+        return out
+
+
+def compaction_checks(log: runner.RunLog, tol: Tolerances, force: float) -> tuple[Compaction, dict[str, bool]]:
+    """The compaction figures and checks of a run: `compaction_force` (the sensed force on the laid tows'
+    segments within the band of the asked force), `segment_contact` (every laid tow's segment touching)
+    and `segment_force_ratio` (min/max over them at or above `tolerances.segment_force_ratio`).
+
+    Steps count where the head feeds at least one tow (`RunLog.tow_on`); a segment whose tow is cut lays
+    nothing and is not judged. With no force control (force 0) only the contact is judged.
+    """
+    n = log.segment_force.shape[1] if log.segment_force is not None else 0
+    seg_all = log.segment_force if log.segment_force is not None else np.zeros((len(log.t), 0))
+    if log.segment_laid is not None:
+        laid_all = log.segment_laid
+    elif log.tow_on is not None and n:
+        laid_all = np.asarray(log.tow_on, bool)[:, ::-1] if log.tow_on.shape[1] == n else np.ones_like(seg_all, bool)
+    else:
+        laid_all = np.ones_like(seg_all, bool)
+    feeding = log.layup & laid_all.any(axis=1) if n else np.zeros(len(log.t), bool)
+    if log.tow_on is not None:
+        feeding &= np.asarray(log.tow_on, bool).any(axis=1)
+    seg, laid = seg_all[feeding], laid_all[feeding]
+    total = np.where(laid, seg, 0.0).sum(axis=1)
+    asked = log.force_set[feeding] if log.force_set is not None else np.zeros(len(total))
+    seg_min = np.where(laid, seg, np.inf).min(axis=1) if n else np.zeros(0)
+    seg_max = np.where(laid, seg, 0.0).max(axis=1) if n else np.zeros(0)
+    ratio = np.where(np.isfinite(seg_min), seg_min, 0.0) / np.maximum(seg_max, 1e-9)
+    band = 1e-2 * tol.compaction_force_pct * asked
+    out_of_band = np.abs(total - asked) > band
+    err = 100.0 * np.abs(total - asked) / np.maximum(asked, 1e-9)
+    diagnosis = ""
+    if force > 0.0 and out_of_band.any():
+        i = int(np.flatnonzero(out_of_band)[0])
+        diagnosis = (
+            f"compaction force {total[i]:.3g} N at t = {float(log.t[feeding][i]):.3f} s is outside "
+            f"{asked[i]:.3g} N ± {tol.compaction_force_pct:.3g} %" + (": the roller lost contact" if total[i] <= 0.0 else "")
+        )
+    figures = Compaction(
+        set_force_n=force,
+        min_force_n=_min(total),
+        max_force_n=_max(total),
+        worst_force_error_pct=_max(err) if force > 0.0 else None,
+        band_pct=tol.compaction_force_pct,
+        min_segment_force_n=_min(np.where(np.isfinite(seg_min), seg_min, 0.0)),
+        min_segment_force_ratio=_min(ratio),
+        segments=n,
+        segments_never_laid=int((~laid_all[log.layup].any(axis=0)).sum()) if n else 0,
+        diagnosis=diagnosis,
+    )
+    ok = {"segment_contact": bool(total.size) and bool(np.all(np.where(laid, seg, 1.0) > 0.0))}
+    if force > 0.0:
+        ok["compaction_force"] = bool(total.size) and not bool(out_of_band.any())
+        ok["segment_force_ratio"] = bool(ratio.size) and bool(ratio.min() >= tol.segment_force_ratio)
+    return figures, ok
 
 
 def _max(x: np.ndarray) -> float | None:
     return float(np.max(x)) if x.size else None
+
+
+def _min(x: np.ndarray) -> float | None:
+    return float(np.min(x)) if x.size else None
 
 
 def summarize(
@@ -313,11 +519,20 @@ def summarize(
     log: runner.RunLog | None,
     geo: checks.GeometricChecks | None,
     wall: float,
+    near: list[tuple[str, str, float, float]] | None = None,
+    capacity: ForceCapacity | None = None,
 ) -> Summary:
-    """The verdict of a run; `reachable`, `mechanical_valid` and `valid` are the verdicts."""
+    """The verdict of a run; `reachable`, `mechanical_valid` and `valid` are the verdicts.
+
+    Args:
+        near: The run's near misses (`cell.sim.clearance.near_misses`).
+        capacity: The arm's force capacity, checked before simulating (`force_capacity`).
+    """
     tol = scenario.tolerances
     sim = None
     collisions: tuple[Collision, ...] = ()
+    near_misses: tuple[Collision, ...] = ()
+    compact: Compaction | None = None
     warnings: dict[str, int] = {}
     if log is not None and geo is not None:
         lay = log.layup
@@ -335,6 +550,12 @@ def summarize(
             "chain_residual": residual < 1e3 * tol.chain_residual,
             "warnings": not log.warnings,
         }
+        # --- near-miss clearance (cell.sim.clearance) and compaction (cell.sim.compaction) ---
+        near_misses = tuple(Collision(a, b, t, 1e3 * d) for a, b, t, d in (near or []))
+        checks_ok["clearance"] = not near_misses
+        if log.segment_force is not None:
+            compact, compact_ok = compaction_checks(log, tol, scenario.process.force)
+            checks_ok.update(compact_ok)
         sim = Simulated(
             max_normal_error_deg=normal,
             max_axis_error_deg=_max(geo.axis_error_deg[lay]),
@@ -348,6 +569,8 @@ def summarize(
         )
     else:
         checks_ok = {}
+        if capacity is not None and not capacity.ok:
+            checks_ok["force_capacity"] = False
     tq = tow_quality_of(scenario, path)
     process, failed = process_checks(scenario, path, tq)
     # The paper's verdict (reach, roller normality and tracking, collisions, the machine's health) and the
@@ -374,6 +597,9 @@ def summarize(
         simulated=sim,
         surface_normal=scenario.mandrel.normal_model,
         strategy=path.notes.get("strategy", {}),
+        compaction=compact,
+        force_capacity=capacity,
+        near_misses=near_misses,
     )
 
 
@@ -446,16 +672,24 @@ def write(outcome: Outcome, folder: Path) -> None:
             course=log.course,
             tow_on=log.tow_on if log.tow_on is not None else np.ones((len(log.t), outcome.path.tows), bool),
             chain_residual=log.chain_residual,
-            normal_error_deg=geo.normal_error_deg,
             axis_error_deg=geo.axis_error_deg,
             contact_error_mm=geo.contact_error_mm,
             tracking_error_mm=geo.tracking_error_mm,
+            **_compaction_arrays(log),
         )
     outcome.path.save(folder / "path.npz")
     outcome.path.save(folder / "path.csv")
     (folder / "summary.json").write_text(json.dumps(outcome.summary.as_dict(), indent=2, allow_nan=False) + "\n")
     (folder / "scenario.toml").write_text(outcome.scenario.text)
     _copy_mesh(outcome.scenario, folder)
+
+
+def _compaction_arrays(log: runner.RunLog) -> dict[str, np.ndarray]:
+    """The roller's per-step arrays for `log.npz`: segment forces [N], the force asked of the laid tows'
+    segments [N], press level, and which segments press a laid tow."""
+    out = {"segment_force_n": log.segment_force, "force_set_n": log.force_set, "press": log.press}
+    out["segment_laid"] = log.segment_laid
+    return {k: v for k, v in out.items() if v is not None}
 
 
 def _copy_mesh(sc: Scenario, folder: Path) -> None:
@@ -474,6 +708,19 @@ def _copy_beside(sc: Scenario, source: Path, folder: Path) -> None:
     target = folder / rel
     target.parent.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(source, target)
+
+
+def _force_line(summary: Summary) -> str:
+    """The compaction figures on one line: sensed range, set force, the arm's margin."""
+    c, cap = summary.compaction, summary.force_capacity
+    parts = []
+    if c is not None and c.min_force_n is not None and c.max_force_n is not None:
+        parts.append(f"{c.min_force_n:.4g}…{c.max_force_n:.4g} N while laying (set {c.set_force_n:.4g} N)")
+        if c.min_segment_force_ratio is not None:
+            parts.append(f"segment ratio ≥ {c.min_segment_force_ratio:.2f}")
+    if cap is not None and cap.min_capacity_n is not None:
+        parts.append(f"arm capacity {cap.min_capacity_n:.4g} N at {cap.limiting_joint}")
+    return ", ".join(parts) or "-"
 
 
 def table(summary: Summary) -> str:
@@ -497,11 +744,17 @@ def table(summary: Summary) -> str:
         ("cycle time", fmt(summary.cycle_time_s, "s")),
         ("realtime factor", fmt(None if sim is None else sim.realtime_factor, "x")),
         ("coverage (tows)", fmt(100 * summary.tow_quality.coverage, "%")),
+        ("compaction force", _force_line(summary)),
+        ("near misses", len(summary.near_misses)),
         ("machine checks pass", summary.mechanical_valid),
         ("valid layup", summary.valid),
         ("checks", failures_line(summary.as_dict())),
     ]
     if summary.unreachable:
         rows.append(("first failure", str(summary.unreachable[0])))
+    if summary.force_capacity is not None and not summary.force_capacity.ok:
+        rows.append(("refused", summary.force_capacity.reason))
+    if summary.compaction is not None and summary.compaction.diagnosis:
+        rows.append(("force diagnosis", summary.compaction.diagnosis))
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)

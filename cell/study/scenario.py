@@ -20,6 +20,7 @@ from cell.layup.paths import ToolPath
 from cell.math import se3
 from cell.planning.decompose import Mode, Settings
 from cell.planning.program import ProgramSettings
+from cell.sim.compaction import ForceSettings
 from cell.sim.runner import SimSettings
 from cell.sim.workcell import DEFAULT_ARM_BASE, Layout, arm_facing_platform
 from cell.study import budget
@@ -47,6 +48,10 @@ class Tolerances:
     min_coverage: float = 0.99
     max_gap: float = 0.76e-3
     max_overlap: float = 0.76e-3
+    # --- compaction (cell.sim.compaction) ---
+    compaction_force_pct: float = 20.0
+    segment_force_ratio: float = 0.5
+    min_clearance: float = 2e-3
 
 
 #: Camera presets `cell.viz.render` draws: an overview of the cell, a close-up that follows the roller, the
@@ -86,6 +91,7 @@ class Scenario:
     path_file: Path | None = None
     external: ToolPath | None = None
     external_speed: np.ndarray | None = None  # layup speed at each point of `external`, (M,) [m/s]
+    process: ForceSettings = field(default_factory=ForceSettings)
 
 
 #: Files a results folder (`cell run`) or an export (`cell export`) writes beside the scenario copy: an
@@ -203,6 +209,17 @@ def load(path: str | Path, mode: str | None = None, *, simulate: bool = True) ->
         min_coverage=t.number("min_coverage_pct", 99.0, lo=0.0, hi=100.0) / 100.0,
         max_gap=t.number("max_gap_mm", 0.76, lo=0.0, hi=100.0),
         max_overlap=t.number("max_overlap_mm", 0.76, lo=0.0, hi=100.0),
+        compaction_force_pct=t.number("compaction_force_pct", 20.0, lo=0.0, hi=100.0, lo_open=True),
+        segment_force_ratio=t.number("segment_force_ratio", 0.5, lo=0.0, hi=1.0),
+        min_clearance=t.number("min_clearance_mm", 2.0, lo=0.0, hi=50.0),
+    )
+    t.done()
+
+    # --- compaction (cell.sim.compaction) ---
+    t = top.sub("process")
+    process = ForceSettings(
+        force=t.number("compaction_force_n", ForceSettings.force, lo=0.0, hi=1000.0),
+        ramp=t.number("force_ramp_ms", 1e3 * ForceSettings.ramp, lo=10.0, hi=2000.0),
     )
     t.done()
 
@@ -274,4 +291,5 @@ def load(path: str | Path, mode: str | None = None, *, simulate: bool = True) ->
         path_file=path_file,
         external=ext,
         external_speed=ext_speed,
+        process=process,
     )

@@ -9,11 +9,14 @@
   <default>
     <default class="vp6242">
       <!-- armature: motor rotor inertia reflected through ~100:1 harmonic drives; damping: gearbox losses -->
-      <joint axis="0 0 1" armature="0.05" damping="1" frictionloss="0.1" actuatorgravcomp="true"/>
+      <!-- actfrcrange: the joint's whole actuator torque, servo and gravity compensation together, is
+           clamped to the motor's range (README: the gravity compensation counts against it) -->
+      <joint axis="0 0 1" armature="0.05" damping="1" frictionloss="0.1" actuatorgravcomp="true"
+        actuatorfrcrange="-60 60"/>
       <!-- dampratio 1: critically damped servo; force ranges are estimates for the VP6's ~200 W class motors -->
       <position kp="4000" dampratio="1" forcerange="-60 60"/>
       <default class="vp6242_wrist">
-        <joint armature="0.01" damping="0.2" frictionloss="0.05"/>
+        <joint armature="0.01" damping="0.2" frictionloss="0.05" actuatorfrcrange="-15 15"/>
         <position kp="800" dampratio="1" forcerange="-15 15"/>
       </default>
       <default class="vp6242_visual">

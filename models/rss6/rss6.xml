@@ -20,7 +20,7 @@
     <default class="rss6">
       <!-- Stiff closure: timeconst 2 ms (= 2 timesteps), critically damped, impedance 0.99..0.999 over
            1 mm, so the rods stay closed to ~6e-7 m under the platform's weight. -->
-      <equality solref="0.002 1" solimp="0.99 0.999 0.001 0.5 2"/>
+      <equality solref="0.002 1" solimp="0.999 0.9999 0.001 0.5 2"/>
       <site group="4" size="0.004" rgba="1 0.3 0.3 1"/>
       <default class="rss6_visual">
         <geom group="2" contype="0" conaffinity="0" density="0" material="rss6_metal"/>

@@ -130,4 +130,5 @@ def test_deliberate_arm_platform_collision_is_reported():
     mujoco.mj_forward(cell.model, data)
     found = checks.collisions(cell.model, data)
     pairs = {frozenset((a, b)) for a, b, _ in found}
-    assert any("arm/head/roller_collision" in p and any(n.startswith("platform/") for n in p) for p in pairs), found
+    roller = [p for p in pairs if any(n.startswith("arm/head/roller_seg") for n in p)]
+    assert any(any(n.startswith("platform/") for n in p) for p in roller), found

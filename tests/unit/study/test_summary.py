@@ -34,6 +34,8 @@ SIMULATED = HEAD + [
     "wall_time_s",
     "sim_wall_time_s",
     "realtime_factor",
+    "near_misses",
+    "min_clearance_mm",
 ]
 #: The verdicts close every summary: each check, the failed process checks, the machine's verdict and the full one,
 #: then which surface normal the planning and the normal check used.

@@ -1,0 +1,77 @@
+"""Compaction force control pieces: the press holds, the force capacity, the PI law."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cell.planning.program import Program
+from cell.sim import compaction, roller
+
+
+def _program() -> Program:
+    k = 20
+    layup = np.zeros(k, bool)
+    layup[5:12] = True
+    q = np.cumsum(np.ones((k, 13)), axis=0)
+    return Program(
+        t=0.005 * np.arange(k),
+        q=q,
+        qd=np.ones((k, 13)),
+        rel=np.tile(np.eye(4), (k, 1, 1)),
+        top=np.tile(np.eye(4), (k, 1, 1)),
+        layup=layup,
+        course=np.where(layup, 0, -1),
+        motions=(),
+        failures=(),
+        timing_ok=True,
+    )
+
+
+def test_press_holds_stand_still_around_each_course_and_keep_the_layup() -> None:
+    p = _program()
+    out, level = compaction.with_presses(p, ramp=0.02)
+    n, m = 4, 8  # 20 ms at 5 ms, and twice that at the full force before the course
+    assert len(out.t) == len(p.t) + 2 * n + m
+    assert np.allclose(np.diff(out.t), 0.005)
+    assert out.layup.sum() == p.layup.sum()  # the holds lay nothing
+    np.testing.assert_array_equal(out.q[out.layup], p.q[p.layup])
+    held = (level > 0) & ~out.layup
+    assert held.sum() == 2 * n + m and np.all(out.qd[held] == 0.0)
+    assert np.all(level[out.layup] == 1.0) and np.all(level[~out.layup & ~held] == 0.0)
+    assert np.all(level[held][n : n + m] == 1.0)
+    ramp = level[held][:n]
+    assert np.all(np.diff(ramp) > 0) and 0.0 < ramp[0] and ramp[-1] < 1.0
+
+
+def test_capacity_is_the_first_joint_to_reach_its_limit() -> None:
+    # Two poses; joint torque tau = g + F a must stay within +-tau_max.
+    load = compaction.ArmLoad(
+        direction=np.zeros((2, 6)),
+        load=np.array([[0.4, -0.2, 0, 0, 0, 0], [0.1, 0, 0, 0, 0, 0]]),
+        gravity=np.array([[10.0, -20.0, 0, 0, 0, 0], [59.0, 0, 0, 0, 0, 0]]),
+        jacobian=np.zeros((2, 6, 6)),
+        rotation=np.zeros((2, 3, 3)),
+        position=np.zeros((2, 3)),
+    )
+    tau = np.full(6, 60.0)
+    cap = compaction.capacity(load, tau, force=50.0)
+    # pose 0: joint 0 allows (60 - 10) / 0.4 = 125 N, joint 1 (60 - 20) / 0.2 = 200 N; pose 1: 10 N.
+    assert cap.force_max == pytest.approx([125.0, 10.0])
+    assert list(cap.joint) == [0, 0]
+    assert cap.worst == 1 and cap.margin == pytest.approx(-40.0)
+    # With the force range cut to 1 N m the arm cannot hold itself: the capacity is negative.
+    assert compaction.capacity(load, np.full(6, 1.0), 50.0).force_max.max() < 0.0
+
+
+def test_the_force_law_settles_on_a_spring() -> None:
+    r = roller.segmented_roller(width=0.0508, segments=8, radius=0.015, force=50.0)
+    law = compaction.ForceLaw(compaction.ForceSettings(force=50.0), r, dt=0.005)
+    # An ideal position servo on the preloaded springs, the nominal depth 10 % short (a stiffer part).
+    depth0, measured = 0.9 * r.deflection(50.0), 0.0
+    for _ in range(400):
+        target, correction = law.update(1.0, measured)
+        depth = depth0 + correction
+        measured = r.segments * (r.preload + r.stiffness * depth) if depth > 0 else 0.0
+    assert target == 50.0 and measured == pytest.approx(50.0, rel=1e-3)
+    assert law.update(0.0, measured) == (0.0, 0.0) and law.integral == 0.0  # lift-off resets the law
