@@ -179,7 +179,7 @@ def platform_torques(
         load: The arm's `ArmLoad` at the same steps (tool site pose in the world).
         wrench_tool: The part's wrench on the roller in the tool frame, (K, 6).
     """
-    base = cell.chain.platform_base
+    base = cell.chain.world_T_platform
     on_mandrel = -np.einsum("kij,kj->ki", load.rotation, wrench_tool[:, :3]) @ base[:3, :3]  # base frame
     point = (load.position - base[:3, 3]) @ base[:3, :3]
     wrench = np.hstack([on_mandrel, np.cross(point - top[:, :3, 3], on_mandrel)])

@@ -195,7 +195,7 @@ def run(
         crank_load[pressing] = compaction.platform_torques(cell, q_cmd[pressing, 6:12], tops, load, wrench) / kp[6:12]
         # The press depth exactly (IK); the PI's small correction goes along J⁻¹ [z; 0].
         deep = np.zeros((k_total, 6))
-        deep[pressing] = compaction.press_joints(q_cmd[pressing, :6], cell.chain.tool, depth)
+        deep[pressing] = compaction.press_joints(q_cmd[pressing, :6], cell.chain.flange_T_tool, depth)
     force_set = np.zeros(k_total)
     press_q = np.zeros((k_total, 6))  # the arm's press offsets (the servos' load deflection excluded)
     skip = roller_model.compaction_pairs(model)

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from cell.errors import ConfigError
-from cell.layup import choose, paths, tows
+from cell.layup import choose, leads, paths, tows
 from cell.layup.quality import TowQuality, tow_quality
 from cell.layup.quality import process_checks as quality_checks
 from cell.math import se3
@@ -281,6 +281,8 @@ def plan_path(scenario: Scenario) -> paths.ToolPath:
         tol = scenario.tolerances
         limits = choose.Limits(tol.min_coverage, tol.max_gap, tol.max_overlap)
         path = choose.plan(scenario.mandrel, scenario.layup, limits)  # the strategy: `layup.strategy`, or "auto"
+        # The roller lands just before a course's first add and lifts just after its last cut.
+        path = leads.trim(path)
     if len(path.points) == 0:
         # The tow planner dropped every tow of every course (steering or roller conformity): there is no
         # program to run. A refusal of the scenario (exit 2), not an internal error.
@@ -672,6 +674,7 @@ def write(outcome: Outcome, folder: Path) -> None:
             course=log.course,
             tow_on=log.tow_on if log.tow_on is not None else np.ones((len(log.t), outcome.path.tows), bool),
             chain_residual=log.chain_residual,
+            normal_error_deg=geo.normal_error_deg,
             axis_error_deg=geo.axis_error_deg,
             contact_error_mm=geo.contact_error_mm,
             tracking_error_mm=geo.tracking_error_mm,
