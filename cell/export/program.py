@@ -22,6 +22,7 @@ from cell.errors import ConfigError
 from cell.layup.paths import ToolPath
 from cell.planning.decompose import Settings
 from cell.planning.program import JOINTS, Program, planned_rel
+from cell.sim import compaction
 from cell.sim.workcell import Workcell, compile_cell
 from cell.study import pipeline, scenario
 from cell.study.scenario import Scenario
@@ -175,7 +176,8 @@ def from_results(folder: Path) -> tuple[Exported, Context]:
     sc = scenario.load(folder / "scenario.toml")
     path = ToolPath.load(folder / "path.npz")
     cell = compile_cell(pipeline.cell_config(sc))
-    program = pipeline.program_of(sc, path, cell.chain)
+    # The run's program holds still at each course's ends while the force ramps (`cell.sim.compaction`).
+    program, _ = compaction.with_presses(pipeline.program_of(sc, path, cell.chain), sc.process.ramp)
     with np.load(folder / "log.npz") as z:
         log = {k: z[k] for k in ("t", "q_target", "rel_pos", "rel_quat", "tow_on", "course", "layup")}
     k = len(program.q)
@@ -357,9 +359,11 @@ def header(exported: Exported, ctx: Context, post: str, files: dict[str, object]
         "tows": {"count": exported.tows, "width_mm": 1e3 * ctx.path.tow_width},
         "setpoints": {
             "layup_speed_mm_s": 1e3 * sc.program.speed,
-            "compaction_force_n": None,
+            "compaction_force_n": sc.process.force,
+            "compaction_force_ramp_s": sc.process.ramp,
             "tow_tension_n": None,
-            "note": "compaction force and tow tension are not modelled (the roller is position-controlled)",
+            "note": "compaction force: the whole roller's set force while every tow is laid (each laid tow's "
+            "segment carries force / tows; cell.sim.compaction); tow tension is not modelled",
         },
         "events": {k: sum(e.kind == k for e in exported.events) for k in EVENT_KINDS},
         "files": files,

@@ -24,7 +24,7 @@ from cell.layup import tows
 from cell.layup.paths import ToolPath
 from cell.math import se3
 from cell.planning.program import JOINTS
-from cell.sim import checks, runner
+from cell.sim import checks, compaction
 from cell.sim.workcell import Workcell, compile_cell
 from cell.study import pipeline, scenario
 
@@ -140,7 +140,10 @@ def replay(folder: Path, progress: Callable[[float], None] | None = None) -> Rep
     if path.tows != exported.tows:
         raise ConfigError(str(folder / "path.csv"), "tows", path.tows, f"{exported.tows}, as the program's outputs")
     program = to_program(exported, cell, sc.decomposition)
-    log = runner.run(cell, program, sc.simulation, progress)
+    # The force law presses as in the run: the press levels follow the program's courses and the
+    # scenario's force ramp (`program.json` setpoints).
+    _, press = compaction.with_presses(pipeline.program_of(sc, path, cell.chain), sc.process.ramp)
+    log = pipeline.simulate(sc, cell, path, program, press, progress)
     settle = len(log.t) - exported.rows
     log = replace(log, tow_on=np.vstack([exported.tow_io, np.zeros((settle, exported.tows), bool)]))
     geo = checks.geometric(sc.mandrel, se3.from_pos_quat(log.rel_pos, log.rel_quat), log.target_rel)

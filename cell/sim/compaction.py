@@ -311,8 +311,8 @@ class Capacity:
         force_max: Largest normal force at the roller in each pose, (K,) [N] (negative: the arm cannot
             even hold itself there).
         joint: The joint that limits it in each pose, (K,) (0-based).
-        margin: Smallest force_max over the set force, min(force_max) − F [N].
-        worst: Index of the pose with the smallest force_max.
+        margin: Smallest spare force, min(force_max − F) over the poses [N].
+        worst: Index of the pose with the smallest spare force.
     """
 
     force_max: np.ndarray
@@ -321,13 +321,14 @@ class Capacity:
     worst: int
 
 
-def capacity(load: ArmLoad, tau_max: np.ndarray, force: float) -> Capacity:
+def capacity(load: ArmLoad, tau_max: np.ndarray, force: float | np.ndarray) -> Capacity:
     """Largest F with |g + F Jᵀ z| ≤ τ_max on every joint, per pose.
 
     Args:
         load: The arm's load terms, (K, 6) each.
         tau_max: Joint force limits, (6,) [N m].
-        force: The set compaction force [N].
+        force: The force asked in each pose [N], scalar or (K,) (0 where the roller is in the air: the arm
+            must still hold itself there).
     """
     a, g = load.load, load.gravity
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -338,9 +339,11 @@ def capacity(load: ArmLoad, tau_max: np.ndarray, force: float) -> Capacity:
     per_joint = np.where(np.abs(g) > tau_max, -np.abs(g) + tau_max, per_joint)
     joint = np.argmin(per_joint, axis=1)
     fmax = per_joint[np.arange(len(a)), joint]
-    worst = int(np.argmin(fmax)) if len(fmax) else 0
-    margin = float(fmax[worst] - force) if len(fmax) else float("inf")
-    return Capacity(fmax, joint, margin, worst)
+    if not len(fmax):
+        return Capacity(fmax, joint, float("inf"), 0)
+    spare = fmax - np.broadcast_to(force, fmax.shape)
+    worst = int(np.argmin(spare))
+    return Capacity(fmax, joint, float(spare[worst]), worst)
 
 
 @dataclass

@@ -43,8 +43,8 @@ class RunLog:
     """What the runner recorded, one row per control step (K rows).
 
     Attributes:
-        t: (K,) [s]. q_target, q_actual: (K, 13) [rad] (arm, cranks, stage); q_target includes the
-            arm's press offsets (`cell.sim.compaction`), not the feed-forward of the servos' deflection.
+        t: (K,) [s]. q_target, q_actual: (K, 13) [rad] (arm, cranks, stage); q_target is the program's
+            (an exported program's joint targets); the force law's press offsets are `q_press`.
         qpos: (K, nq) the whole simulated state's positions, for replay (`cell render`).
         tool_pos, tool_quat: tool site in the world, (K, 3) [m], (K, 4) scalar first.
         mandrel_pos, mandrel_quat: mandrel site in the world.
@@ -83,6 +83,8 @@ class RunLog:
     segment_force: np.ndarray | None = None
     force_set: np.ndarray | None = None
     press: np.ndarray | None = None
+    #: q_press: (K, 6) the arm's press offsets added to q_target (press depth and PI correction) [rad].
+    q_press: np.ndarray | None = None
     #: segment_laid: (K, n) the segments the force law counts: those pressing a laid tow
     #: (`compaction.Expected.laid`); force_set is asked of them.
     segment_laid: np.ndarray | None = None
@@ -258,11 +260,9 @@ def run(
         progress(1.0)
     pad = np.zeros(settle, dtype=bool)
     target_rel = np.concatenate([program.rel, np.repeat(program.rel[-1:], settle, axis=0)])
-    q_target = q_cmd.copy()
-    q_target[:, :6] += press_q
     return RunLog(
         t=t_sim,
-        q_target=q_target,
+        q_target=q_cmd,
         q_actual=log_q,
         qpos=log_qpos,
         tool_pos=log_s[:, sens["tool_pos"]],
@@ -282,6 +282,7 @@ def run(
         segment_force=cell.roller.forces(log_s) if cell.roller is not None else None,
         force_set=force_set,
         press=press_level,
+        q_press=press_q,
         segment_laid=laid if expected is not None else None,
     )
 

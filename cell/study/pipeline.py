@@ -318,8 +318,8 @@ def execute(
     cap = None
     if program.valid:
         program, press = compaction.with_presses(program, force.ramp)
-        if force.force > 0.0:
-            cap = force_capacity(cell, program.q[press > 0.0, :6], force.force)
+        # Over every pose: the arm holds itself in the air and pushes the set force while pressing.
+        cap = force_capacity(cell, program.q[:, :6], force.force * (press > 0.0))
     if program.valid and press is not None and (cap is None or cap.ok):
         log = simulate(scenario, cell, path, program, press, progress)
         log = replace(log, tow_on=tows.state_at(path, np.where(log.layup, log.course, -1), log.target_rel[:, :3, 3]))
@@ -357,13 +357,13 @@ def simulate(
 
 @dataclass(frozen=True)
 class ForceCapacity:
-    """The arm's compaction force capacity over the pressing poses (J^T F <= tau_max).
+    """The arm's compaction force capacity over the program's poses (J^T F <= tau_max).
 
     Attributes:
         set_force_n: The set compaction force [N].
-        min_capacity_n: The smallest largest force the arm can push at the roller over the poses [N]
-            (negative: the arm cannot hold itself there); None without pressing poses.
-        margin_n: min_capacity_n - set_force_n [N].
+        min_capacity_n: The largest force the arm can push at the roller in the pose with the least spare
+            force [N] (negative: the arm cannot hold itself there); None without poses.
+        margin_n: The least spare force over the poses, capacity − asked force [N].
         limiting_joint: The joint that limits it (`JOINTS` name); None without pressing poses.
         ok: The margin is positive.
         reason: Why the run was refused, "" when ok.
@@ -390,14 +390,15 @@ class ForceCapacity:
         return out
 
 
-def force_capacity(cell: Workcell, q_arm: np.ndarray, force: float) -> ForceCapacity:
-    """The arm's compaction force capacity over the pressing poses, (M, 6) [rad]."""
+def force_capacity(cell: Workcell, q_arm: np.ndarray, force: float | np.ndarray) -> ForceCapacity:
+    """The arm's compaction force capacity over poses (M, 6) [rad], asked `force` [N] (scalar or (M,))."""
     model = cell.model
     jid = model.actuator_trnid[cell.actuators[:6], 0]
     tau = np.where(model.jnt_actfrclimited[jid], model.jnt_actfrcrange[jid, 1], np.inf)
     cap = compaction.capacity(compaction.arm_load(cell, q_arm), tau, force)
+    set_force = float(np.max(force, initial=0.0))
     if not len(cap.force_max):
-        return ForceCapacity(force, None, float("inf"), None, True)
+        return ForceCapacity(set_force, None, float("inf"), None, True)
     joint = JOINTS[int(cap.joint[cap.worst])]
     least = float(cap.force_max[cap.worst])
     ok = bool(cap.margin > 0.0)
@@ -410,10 +411,10 @@ def force_capacity(cell: Workcell, q_arm: np.ndarray, force: float) -> ForceCapa
         )
     elif not ok:
         reason = (
-            f"{force:.4g} N is beyond the arm's capacity at {joint}: {least:.4g} N "
+            f"{set_force:.4g} N is beyond the arm's capacity at {joint}: {least:.4g} N "
             f"(margin {cap.margin:.4g} N); not simulated"
         )
-    return ForceCapacity(force, least, cap.margin, joint, ok, reason)
+    return ForceCapacity(set_force, least, cap.margin, joint, ok, reason)
 
 
 @dataclass(frozen=True)
@@ -485,7 +486,8 @@ def compaction_checks(log: runner.RunLog, tol: Tolerances, force: float) -> tupl
         i = int(np.flatnonzero(out_of_band)[0])
         diagnosis = (
             f"compaction force {total[i]:.3g} N at t = {float(log.t[feeding][i]):.3f} s is outside "
-            f"{asked[i]:.3g} N ± {tol.compaction_force_pct:.3g} %" + (": the roller lost contact" if total[i] <= 0.0 else "")
+            f"{asked[i]:.3g} N ± {tol.compaction_force_pct:.3g} %"
+            + (": the roller lost contact" if total[i] <= 0.0 else "")
         )
     figures = Compaction(
         set_force_n=force,
@@ -689,8 +691,13 @@ def write(outcome: Outcome, folder: Path) -> None:
 
 def _compaction_arrays(log: runner.RunLog) -> dict[str, np.ndarray]:
     """The roller's per-step arrays for `log.npz`: segment forces [N], the force asked of the laid tows'
-    segments [N], press level, and which segments press a laid tow."""
-    out = {"segment_force_n": log.segment_force, "force_set_n": log.force_set, "press": log.press}
+    segments [N], press level, the arm's press offsets [rad], and which segments press a laid tow."""
+    out = {
+        "segment_force_n": log.segment_force,
+        "force_set_n": log.force_set,
+        "press": log.press,
+        "q_press": log.q_press,
+    }
     out["segment_laid"] = log.segment_laid
     return {k: v for k, v in out.items() if v is not None}
 

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
+from cell.layup import towlines
 from cell.planning.program import Program
 from cell.sim import compaction, roller
 
@@ -75,3 +78,27 @@ def test_the_force_law_settles_on_a_spring() -> None:
         measured = r.segments * (r.preload + r.stiffness * depth) if depth > 0 else 0.0
     assert target == 50.0 and measured == pytest.approx(50.0, rel=1e-3)
     assert law.update(0.0, measured) == (0.0, 0.0) and law.integral == 0.0  # lift-off resets the law
+
+
+def test_capacity_counts_the_force_asked_in_each_pose() -> None:
+    # Two poses of one joint: capacity 100 N in the first, 60 N in the second. Asked 80 N in the first and
+    # nothing in the second (the roller in the air), the least spare force is the first's 20 N.
+    z = np.zeros((2, 6))
+    load = compaction.ArmLoad(z, np.array([[1.0, 0, 0, 0, 0, 0], [1.0, 0, 0, 0, 0, 0]]), z, z, z, z)
+    load = dataclasses.replace(load, gravity=np.array([[0.0, 0, 0, 0, 0, 0], [40.0, 0, 0, 0, 0, 0]]))
+    cap = compaction.capacity(load, np.array([100.0, 1e9, 1e9, 1e9, 1e9, 1e9]), np.array([80.0, 0.0]))
+    assert cap.force_max == pytest.approx([100.0, 60.0])
+    assert cap.margin == pytest.approx(20.0) and cap.worst == 0
+
+
+def test_each_segment_presses_the_tow_under_its_centre() -> None:
+    # y_tool = -e3 and tow k lies at e3 offset (k + 1/2 - T/2) w: segment i presses tow T - 1 - i.
+    r = roller.segmented_roller(8 * 6.35e-3, 8, 0.015, 50.0)
+    tow_on = np.eye(8, dtype=bool)
+    assert np.array_equal(compaction.segment_laid(tow_on, r), tow_on[:, ::-1])
+    for k, y in enumerate(-towlines.offsets(8, 6.35e-3)):
+        assert np.argmin(np.abs(r.centres() - y)) == np.flatnonzero(compaction.segment_laid(tow_on[k], r))[0]
+    # Two segments per tow: both halves of a tow's width press it.
+    fine = roller.segmented_roller(4 * 6.35e-3, 8, 0.015, 50.0)
+    laid = compaction.segment_laid(np.array([True, False, False, False]), fine)
+    assert laid.tolist() == [False] * 6 + [True] * 2
