@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from cell.resources import scenarios_path
+from cell.math import se3
 from cell.sim import checks, compaction, runner
 from cell.study import pipeline, scenario
 
@@ -40,15 +40,21 @@ compaction_force_n = FORCE
 """
 
 
-def _plate(tmp_path: Path, force: float) -> Path:
-    path = tmp_path / f"press_{force:g}.toml"
+def _plate(folder: Path, force: float) -> Path:
+    path = folder / f"press_{force:g}.toml"
     path.write_text(PLATE.replace("FORCE", f"{force:g}"))
     return path
 
 
-def test_the_set_force_is_held_on_a_flat_plate_and_shared_evenly(tmp_path: Path) -> None:
-    outcome = pipeline.execute(scenario.load(_plate(tmp_path, 40.0)))
-    s, log = outcome.summary, outcome.log
+@pytest.fixture(scope="module")
+def pressed(tmp_path_factory: pytest.TempPathFactory) -> pipeline.Outcome:
+    """One run of the 60 mm plate at 40 N, shared by the tests that read it."""
+    return pipeline.execute(scenario.load(_plate(tmp_path_factory.mktemp("press"), 40.0)))
+
+
+def test_the_set_force_is_held_on_a_flat_plate_and_shared_evenly(pressed: pipeline.Outcome) -> None:
+    s, log = pressed.summary, pressed.log
+    assert log is not None and log.segment_force is not None and s.compaction is not None
     total = log.segment_force.sum(axis=1)
     # In the middle half of each course (where the steady state is reached) the sensors read the set
     # force ±5 %.
@@ -56,11 +62,13 @@ def test_the_set_force_is_held_on_a_flat_plate_and_shared_evenly(tmp_path: Path)
         ks = np.flatnonzero(log.layup & (log.course == course))
         steady = total[ks[len(ks) // 4 : 3 * len(ks) // 4]]
         assert np.abs(steady - 40.0).max() < 0.05 * 40.0
-    assert s["compaction"]["min_segment_force_ratio"] > 0.9  # a level roller on a flat plate
-    assert s["checks"]["compaction_force"] and s["checks"]["segment_contact"]
+    assert s.compaction.min_segment_force_ratio is not None and s.compaction.min_segment_force_ratio > 0.9
+    assert s.checks["compaction_force"] and s.checks["segment_contact"] and s.checks["segment_force_ratio"]
     # Off the part the force is zero: the roller lifts off between courses.
     air = log.press == 0.0
     assert np.abs(log.segment_force[air][-10:]).max() == 0.0
+    d = s.as_dict()
+    assert {"compaction", "force_capacity", "near_misses", "min_clearance_mm"} <= set(d)
 
 
 def test_taking_the_mandrel_away_mid_run_drops_the_force_and_fails_the_run(tmp_path: Path) -> None:
@@ -82,8 +90,10 @@ def test_taking_the_mandrel_away_mid_run_drops_the_force_and_fails_the_run(tmp_p
             model.geom_contype[geoms] = 0
             model.geom_conaffinity[geoms] = 0
 
+    assert cell.roller is not None
     expected = compaction.expected_contact(sc.mandrel, program.rel, cell.roller.roller, sc.process.force)
     log = runner.run(cell, program, sc.simulation, force=sc.process, press=press, disturb=remove, expected=expected)
+    assert log.segment_force is not None
     # Right after the part is gone the roller presses on nothing ...
     after = log.layup & (log.t > mid + 0.02) & (log.t < mid + 0.3)
     assert after.any() and log.segment_force[after].sum(axis=1).max() == 0.0
@@ -91,9 +101,8 @@ def test_taking_the_mandrel_away_mid_run_drops_the_force_and_fails_the_run(tmp_p
     assert any(a.startswith("arm/head/roller_seg") and "jaws" in b for a, b, _, _ in log.collisions)
     geo = checks.geometric(sc.mandrel, se3.from_pos_quat(log.rel_pos, log.rel_quat), log.target_rel)
     summary = pipeline.summarize(sc, path, program, log, geo, 0.0)
-    assert not summary["valid"] and not summary["checks"]["compaction_force"]
-    assert not summary["checks"]["collisions"]
-    assert "lost contact" in summary["compaction"]["diagnosis"]
+    assert not summary.valid and not summary.checks["compaction_force"] and not summary.checks["collisions"]
+    assert summary.compaction is not None and "lost contact" in summary.compaction.diagnosis
 
 
 def test_a_force_beyond_the_arm_is_refused_before_simulating(tmp_path: Path) -> None:
@@ -109,15 +118,21 @@ def test_a_force_beyond_the_arm_is_refused_before_simulating(tmp_path: Path) -> 
     cap = s["force_capacity"]
     assert not cap["ok"] and cap["margin_n"] < 0 and cap["limiting_joint"].startswith("arm")
     assert cap["limiting_joint"] in cap["reason"] and "not simulated" in cap["reason"]
-    assert "sim_time_s" not in s  # nothing was simulated
+    assert "sim_time_s" not in s
+    assert not s["checks"]["force_capacity"]
 
 
 def test_an_arm_cut_to_1_nm_cannot_hold_itself_and_the_run_says_so(tmp_path: Path) -> None:
-    sc = scenario.load(scenarios_path() / "bowl.toml")
+    # Even with no compaction force: the arm's gravity torque at J2 is over its force range in the air.
+    sc = scenario.load(_plate(tmp_path, 0.0))
     path, program, cell = pipeline.plan(sc)
     model = cell.model
     jid = model.actuator_trnid[cell.actuators[:6], 0]
     model.jnt_actfrcrange[jid] = [-1.0, 1.0]
-    cap = pipeline.force_capacity(cell, program.q[program.layup, :6], sc.process.force)
-    assert not cap["ok"] and cap["min_capacity_n"] < 0
-    assert "cannot hold itself" in cap["reason"]
+    outcome = pipeline.execute(sc, planned=(path, program, cell))
+    s = outcome.summary
+    assert outcome.log is None and not s.valid and not s.mechanical_valid  # `cell run` exits 1
+    cap = s.force_capacity
+    assert cap is not None and not cap.ok and cap.min_capacity_n is not None and cap.min_capacity_n < 0
+    assert "cannot hold itself at arm" in cap.reason and "gravity torque" in cap.reason
+    assert "cannot hold itself" in pipeline.table(s)
