@@ -11,6 +11,7 @@ most the point spacing) on either side of the laid span of every course, and dro
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -26,7 +27,7 @@ def trim(path: ToolPath) -> ToolPath:
     A course with no tow on anywhere is dropped; arc lengths restart at each trimmed course's first point.
     A path that lays every tow everywhere is returned unchanged.
     """
-    on = np.asarray(path.tow_on, bool).any(axis=1)
+    on = np.asarray(np.asarray(path.tow_on, dtype=bool).any(axis=1))
     if on.all():
         return path
     keep = np.zeros(len(on), bool)
@@ -41,6 +42,6 @@ def trim(path: ToolPath) -> ToolPath:
         rows = sel[a : b + 1]
         keep[rows] = True
         arc[rows] -= arc[rows[0]]
-    fields = {name: np.asarray(getattr(path, name))[keep] for name in _FIELDS}
+    fields: dict[str, Any] = {name: np.asarray(getattr(path, name))[keep] for name in _FIELDS}
     fields["arc_length"] = arc[keep]
     return replace(path, **fields)

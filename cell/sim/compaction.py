@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -25,6 +26,10 @@ import numpy as np
 from cell.planning.program import Program
 from cell.robots import rss6, vp6242
 from cell.sim.roller import TRAVEL, Roller
+
+if TYPE_CHECKING:  # annotations only: the composer imports the roller, not this module
+    from cell.mandrels import Mandrel
+    from cell.sim.workcell import Workcell
 
 
 @dataclass(frozen=True)
@@ -72,9 +77,11 @@ def with_presses(program: Program, ramp: float) -> tuple[Program, np.ndarray]:
     lay = program.layup
     starts = np.flatnonzero(lay & ~np.r_[False, lay[:-1]])
     ends = np.flatnonzero(lay & ~np.r_[lay[1:], False])
-    index, level, hold = [], [], []
+    index: list[int] = []
+    level: list[float] = []
+    hold: list[bool] = []
     cursor = 0
-    for a, b in zip(starts, ends, strict=True):
+    for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
         index += list(range(cursor, a)) + [a] * (n + m)
         level += [0.0] * (a - cursor) + list(up) + [1.0] * m
         hold += [False] * (a - cursor) + [True] * (n + m)
@@ -134,7 +141,7 @@ class ArmLoad:
         return -np.einsum("kji,kj->ki", self.jacobian, np.hstack([f, m]))
 
 
-def arm_load(cell: object, q_arm: np.ndarray, site: str = "arm/head/tool") -> ArmLoad:
+def arm_load(cell: Workcell, q_arm: np.ndarray, site: str = "arm/head/tool") -> ArmLoad:
     """`ArmLoad` of the arm at joint states `q_arm`, (K, 6) [rad], from the compiled cell's model."""
     model = cell.model
     data = mujoco.MjData(model)
@@ -164,7 +171,7 @@ def arm_load(cell: object, q_arm: np.ndarray, site: str = "arm/head/tool") -> Ar
 
 
 def platform_torques(
-    cell: object, theta: np.ndarray, top: np.ndarray, load: ArmLoad, wrench_tool: np.ndarray
+    cell: Workcell, theta: np.ndarray, top: np.ndarray, load: ArmLoad, wrench_tool: np.ndarray
 ) -> np.ndarray:
     """Crank torques that balance the roller's force on the mandrel, (K, 6) [N m].
 
@@ -222,7 +229,7 @@ class Expected:
 
 
 def expected_contact(
-    mandrel: object, rel: np.ndarray, roller: Roller, force: float, laid: np.ndarray | None = None
+    mandrel: Mandrel, rel: np.ndarray, roller: Roller, force: float, laid: np.ndarray | None = None
 ) -> Expected:
     """The segments' expected heights, forces and normals on the planned surface.
 

@@ -207,5 +207,6 @@ def compaction_pairs(model: mujoco.MjModel, mandrel_body: str = "platform/stage/
     for b in range(model.nbody):  # bodies are numbered parents first
         inside[b] = b == mount or (b > 0 and inside[model.body_parentid[b]])
     mandrel = np.flatnonzero(inside[model.geom_bodyid])
-    out[np.ix_(seg, mandrel)] = out[np.ix_(mandrel, seg)] = True
+    seg_ids = np.array(seg, dtype=int)
+    out[np.ix_(seg_ids, mandrel)] = out[np.ix_(mandrel, seg_ids)] = True
     return out

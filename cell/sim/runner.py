@@ -229,7 +229,7 @@ def run(
         data.ctrl[act] = ctrl[k]
         if disturb is not None:
             disturb(k * dt, model, data)
-        if law is not None and (level[k] > 0.0 or law.integral):
+        if law is not None and cell.roller is not None and (level[k] > 0.0 or law.integral):
             measured = float(cell.roller.forces(data.sensordata)[laid[k]].sum())
             target, correction = law.update(level[k], measured)
             force_set[k] = target

@@ -12,6 +12,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -689,7 +690,7 @@ def write(outcome: Outcome, folder: Path) -> None:
     _copy_mesh(outcome.scenario, folder)
 
 
-def _compaction_arrays(log: runner.RunLog) -> dict[str, np.ndarray]:
+def _compaction_arrays(log: runner.RunLog) -> dict[str, Any]:
     """The roller's per-step arrays for `log.npz`: segment forces [N], the force asked of the laid tows'
     segments [N], press level, the arm's press offsets [rad], and which segments press a laid tow."""
     out = {
