@@ -25,8 +25,12 @@ def rows(repeats: int) -> list[Row]:
         data = mujoco.MjData(cell.model)
         runner.reset_home(cell, data, program.q[0])
         nsub = round((program.t[1] - program.t[0]) / cell.model.opt.timestep)
+        # The same physics: the controls the runner applied, roller contacts included, without its Python.
+        assert log.ctrl is not None
+        ctrl = log.ctrl
         t0 = time.perf_counter()
-        for _ in range(log.steps // nsub):
+        for k in range(1, len(ctrl)):
+            data.ctrl[:] = ctrl[k]
             mujoco.mj_step(cell.model, data, nsub)
         bare = time.perf_counter() - t0
         overheads.append(log.wall_time / bare)

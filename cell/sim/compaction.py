@@ -382,8 +382,10 @@ class ForceLaw:
         # Anti-windup: the correction stays within a quarter of the segments' travel either way, so a
         # roller off the part cannot drive the arm through it.
         limit = 0.25 * TRAVEL
-        self.integral = float(np.clip(self.integral + error * self.dt, -limit * ti / kp, limit * ti / kp))
-        wanted = float(np.clip(kp * (error + self.integral / ti), -limit, limit))
+        # Scalar clamps in plain floats: this runs every control step (numpy's clip costs ~5 us a call).
+        wind = limit * ti / kp
+        self.integral = min(max(self.integral + error * self.dt, -wind), wind)
+        wanted = min(max(kp * (error + self.integral / ti), -limit), limit)
         step = self.settings.max_rate * self.dt
-        self.correction += float(np.clip(wanted - self.correction, -step, step))
+        self.correction += min(max(wanted - self.correction, -step), step)
         return target, self.correction

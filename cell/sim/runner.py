@@ -84,7 +84,10 @@ class RunLog:
     force_set: np.ndarray | None = None
     press: np.ndarray | None = None
     #: q_press: (K, 6) the arm's press offsets added to q_target (press depth and PI correction) [rad].
+    #: ctrl: (K, nu) the controls applied over the interval ending at each row (row 0: the initial ones), so a
+    #: bare loop can step the same physics (`cell bench` runner_overhead).
     q_press: np.ndarray | None = None
+    ctrl: np.ndarray | None = None
     #: segment_laid: (K, n) the segments the force law counts: those pressing a laid tow
     #: (`compaction.Expected.laid`); force_set is asked of them.
     segment_laid: np.ndarray | None = None
@@ -198,6 +201,9 @@ def run(
         # The press depth exactly (IK); the PI's small correction goes along J⁻¹ [z; 0].
         deep = np.zeros((k_total, 6))
         deep[pressing] = compaction.press_joints(q_cmd[pressing, :6], cell.chain.flange_T_tool, depth)
+    # The sensed force on the laid segments as one dot product per control step.
+    seg_sensors = cell.roller.sensors if cell.roller is not None else np.zeros(0, int)
+    laid_weight = laid.astype(float)
     force_set = np.zeros(k_total)
     press_q = np.zeros((k_total, 6))  # the arm's press offsets (the servos' load deflection excluded)
     skip = roller_model.compaction_pairs(model)
@@ -210,6 +216,7 @@ def run(
     log_q = np.empty((k_total, 13))
     log_qpos = np.empty((k_total, model.nq))
     log_s = np.empty((k_total, model.nsensordata))
+    log_ctrl = np.empty((k_total, model.nu))
     residual = np.empty(k_total)
     seen: dict[tuple[str, str], list[float]] = {}
     t_sim = np.arange(k_total) * dt
@@ -219,6 +226,7 @@ def run(
     # before it towards the program's state at t_k. State and target in a row are of the same instant.
     sites = chains.connect_sites(model)
     log_q[0], log_s[0], residual[0] = data.qpos[qadr], data.sensordata, chains.chain_gap(data, sites)
+    log_ctrl[0] = data.ctrl
     log_qpos[0] = data.qpos
     # mj_step evaluates the sensors before it integrates, so after it they describe the state one step
     # back. Splitting the period's last step instead (mj_step1: positions, velocities, sensors and contacts
@@ -230,13 +238,14 @@ def run(
         if disturb is not None:
             disturb(k * dt, model, data)
         if law is not None and cell.roller is not None and (level[k] > 0.0 or law.integral):
-            measured = float(cell.roller.forces(data.sensordata)[laid[k]].sum())
+            measured = float(data.sensordata[seg_sensors] @ laid_weight[k])
             target, correction = law.update(level[k], measured)
             force_set[k] = target
             press_q[k] = press_level[k] * deep[k] + correction * direction[k]
             fed = press_level[k] * law.settings.force  # the whole roller's expected force (laid or not)
             data.ctrl[arm_act] += fed * deflection[k] + press_q[k]
             data.ctrl[crank_act] += fed * crank_load[k]
+        log_ctrl[k] = data.ctrl
         mujoco.mj_step2(model, data)
         # Contacts are read at every physics step (each mj_step detects those of the state it starts from);
         # between control steps only when there are more than the roller's pressing contacts last seen.
@@ -251,7 +260,7 @@ def run(
         residual[k] = chains.chain_gap(data, sites)
         pressing_contacts = _record_contacts(model, data, skip, seen) if data.ncon else 0
         # Warning counters persist, so reading them every few steps still catches every fault.
-        if k % 16 == 0 or k == k_total - 1 or residual[k] > settings.max_chain_residual:
+        if k % 64 == 0 or k == k_total - 1 or residual[k] > settings.max_chain_residual:
             _check_faults(data, residual[k], settings, k * dt)
         if progress is not None and k % report_every == 0:
             progress(k / k_total)
@@ -283,6 +292,7 @@ def run(
         force_set=force_set,
         press=press_level,
         q_press=press_q,
+        ctrl=log_ctrl,
         segment_laid=laid if expected is not None else None,
     )
 
