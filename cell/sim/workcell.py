@@ -137,6 +137,12 @@ def build_spec(config: CellConfig) -> mujoco.MjSpec:
     # One contact point per convex pair: multi-CCD's several points wander along a roller segment on a
     # flat face and kick the segment (a 10 N spike for one step on a plate); a segment is 6 mm wide.
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_MULTICCD
+    # The pressed segments' contact on a mesh mandrel (a convex hull of thousands of vertices): MuJoCo's
+    # default 35 GJK/EPA iterations stop short there now and then, and the contact's depth and normal jump
+    # for one step (a segment read 0 N or twice its force, the roller kicked 0.17 mm; family_cap_r300).
+    # Converged contacts cost no more on the primitives.
+    spec.option.ccd_iterations = 1000
+    spec.option.ccd_tolerance = 1e-9
     spec.compiler.autolimits = True
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960
