@@ -80,8 +80,11 @@ def test_bowl_meets_the_goals(bowl_run):
     assert np.isclose(geo.normal_error_deg[lay].max(), summary["max_normal_error_deg"])
     # The stage really turned: a full turn per course on the bowl.
     assert np.ptp(log["q_actual"][:, 12]) > 2 * np.pi - 1e-3
-    # Targets and actual joints stay close everywhere, not only while laying.
-    assert np.abs(log["q_actual"] - log["q_target"]).max() < np.deg2rad(1.0)
+    # Targets (the program's and the force law's press offsets) and actual joints stay close everywhere,
+    # not only while laying.
+    target = log["q_target"].copy()
+    target[:, :6] += log["q_press"]
+    assert np.abs(log["q_actual"] - target).max() < np.deg2rad(1.0)
 
 
 #: mesh.toml's curved panel collides as its convex hull, so the pressing roller fails tracking, contact and
