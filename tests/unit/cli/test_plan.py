@@ -38,9 +38,10 @@ def check_cell_plan(name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert ToolPath.load(out / "path.npz").digest() == report["digest"]
     assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no temporary folders left
     # The Y "top" scenario lays one lane along the top of each pair of branches: a band, not the surface.
-    # The plate's tows are cut at its part, the central quarter: the trimmed course bands cover ~65 % of
-    # the plate's top (the tows themselves cover the part: tests/unit/layup).
-    assert report["quality"]["coverage_pct"] > {"y_shape": 5, "plane": 60}.get(name, 75)
+    # The plate's tows are cut at its part, a 50.8 mm square in the middle of the 203.2 mm mould plate (1/16
+    # of its top): the trimmed course bands cover ~14 % of the plate's top (the tows themselves cover the
+    # part: tests/unit/layup).
+    assert report["quality"]["coverage_pct"] > {"y_shape": 5, "plane": 100 / 16}.get(name, 75)
 
 
 @pytest.mark.parametrize("name", ["plane", "bowl"])

@@ -88,8 +88,8 @@ def test_each_perturbation_changes_the_compiled_model_by_the_drawn_amount(nomina
     for site in ("arm/head/tool",):
         shift = dp.site(site).xpos - dn.site(site).xpos
         np.testing.assert_allclose(flange.T @ shift, d.tool_offset, atol=1e-12)
-    roller = nominal.geom("arm/head/roller_collision").id
-    np.testing.assert_allclose(flange.T @ (dp.geom_xpos[roller] - dn.geom_xpos[roller]), d.tool_offset, atol=1e-12)
+    for g in (nominal.geom(f"arm/head/roller_seg{i}").id for i in (0, 3)):  # the roller's end segments
+        np.testing.assert_allclose(flange.T @ (dp.geom_xpos[g] - dn.geom_xpos[g]), d.tool_offset, atol=1e-12)
 
 
 def test_nothing_else_changes(nominal):
