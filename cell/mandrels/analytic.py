@@ -108,8 +108,10 @@ class Bowl(Mandrel):
     - dome ``point(theta, phi)``: polar angle theta in [0, pi/2] from +z, azimuth phi in [0, 2 pi) from +x;
     - flange ``point(rho, phi)``: radius rho in [R, R + flange_width], azimuth phi in [0, 2 pi).
 
-    MuJoCo: the flange is a cylinder (exact) and the dome a convex mesh, so its collision hull is exact
-    to the tessellation.
+    MuJoCo: the flange is a cylinder (exact). The dome is drawn as a mesh and collides as a sphere
+    primitive (exact and smooth: a tessellated dome makes a pressed roller bounce on its facets); the
+    sphere's lower half lies inside the flange and below it, among the stage's own bodies, which MuJoCo
+    never collides with their child, the mandrel.
     """
 
     radius: float = 0.050
@@ -184,7 +186,11 @@ class Bowl(Mandrel):
             pos=[0.0, 0.0, self.thickness / 2],
         )
         add_mesh_asset(child, "mandrel_dome", self.dome_mesh(resolution=min(0.003, self.radius / 8)))
-        add_geom_pair(body, "dome", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="mandrel_dome")
+        dome = add_geom_pair(body, "dome", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="mandrel_dome")
+        dome.type = mujoco.mjtGeom.mjGEOM_SPHERE
+        dome.meshname = ""
+        dome.size = [self.radius, 0.0, 0.0]
+        dome.pos = list(self.centre)
 
 
 #: Azimuths of the Y-shape's branches A, B, C about z [rad].

@@ -237,15 +237,16 @@ def _curve_length(pa: Patch, u: np.ndarray, v: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
 
 
-def add_geom_pair(body: mujoco.MjsBody, name: str, **kwargs: object) -> None:
-    """Add one visual geom (group 2, contype = conaffinity = 0) and one collision geom (group 3).
+def add_geom_pair(body: mujoco.MjsBody, name: str, **kwargs: object) -> mujoco.MjsGeom:
+    """Add one visual geom (group 2, contype = conaffinity = 0) and one collision geom (group 3), and
+    return the collision geom.
 
     Both are massless (density 0): the mandrel body's inertia is set from the solid as a whole.
     """
     body.add_geom(
         name=f"{name}_visual", group=2, contype=0, conaffinity=0, density=0, rgba=list(RGBA_MANDREL), **kwargs
     )
-    body.add_geom(name=f"{name}_collision", group=3, density=0, rgba=list(RGBA_COLLISION), **kwargs)
+    return body.add_geom(name=f"{name}_collision", group=3, density=0, rgba=list(RGBA_COLLISION), **kwargs)
 
 
 def add_mesh_asset(spec: mujoco.MjSpec, name: str, mesh: trimesh.Trimesh) -> None:
