@@ -74,6 +74,9 @@
                 <!-- wrist flange housing between the J5 axis and the tool flange -->
                 <geom name="link5b_visual" class="vp6242_visual" type="cylinder" fromto="0 0 0 0 0 0.062"
                   size="0.026"/>
+                <!-- the same cylinder as the visual; massless: link5's 0.6 kg is on link5_collision -->
+                <geom name="link5b_collision" class="vp6242_collision" type="cylinder" fromto="0 0 0 0 0 0.062"
+                  size="0.026" density="0"/>
                 <body name="link6" pos="0 0 0.07" gravcomp="1">
                   <joint name="joint6" range="-6.2831853 6.2831853" class="vp6242_wrist"/>
                   <!-- tool flange, ISO 9409-1-31.5 class: 0.04 m diameter -->
