@@ -238,14 +238,22 @@ def _curve_length(pa: Patch, u: np.ndarray, v: np.ndarray) -> float:
 
 
 def add_geom_pair(body: mujoco.MjsBody, name: str, **kwargs: object) -> mujoco.MjsGeom:
-    """Add one visual geom (group 2, contype = conaffinity = 0) and one collision geom (group 3), and
-    return the collision geom.
+    """Add one visual geom (`add_visual_geom`) and one collision geom (`add_collision_geom`) of the same
+    shape, and return the collision geom."""
+    add_visual_geom(body, name, **kwargs)
+    return add_collision_geom(body, name, **kwargs)
 
-    Both are massless (density 0): the mandrel body's inertia is set from the solid as a whole.
-    """
-    body.add_geom(
+
+def add_visual_geom(body: mujoco.MjsBody, name: str, **kwargs: object) -> mujoco.MjsGeom:
+    """Add a visual geom ``{name}_visual``: group 2, contype = conaffinity = 0, massless (density 0: the
+    mandrel body's inertia is set from the solid as a whole)."""
+    return body.add_geom(
         name=f"{name}_visual", group=2, contype=0, conaffinity=0, density=0, rgba=list(RGBA_MANDREL), **kwargs
     )
+
+
+def add_collision_geom(body: mujoco.MjsBody, name: str, **kwargs: object) -> mujoco.MjsGeom:
+    """Add a collision geom ``{name}_collision``: group 3, massless."""
     return body.add_geom(name=f"{name}_collision", group=3, density=0, rgba=list(RGBA_COLLISION), **kwargs)
 
 

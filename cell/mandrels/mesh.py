@@ -13,7 +13,15 @@ import trimesh
 from trimesh import Trimesh  # inside MeshMandrel, the name `trimesh` is its cached mesh
 
 from cell.errors import ConfigError, ModelError, plain, show
-from cell.mandrels.base import LayupSamples, Mandrel, SurfaceQuery, add_geom_pair, add_mesh_asset
+from cell.mandrels.base import (
+    LayupSamples,
+    Mandrel,
+    SurfaceQuery,
+    add_collision_geom,
+    add_mesh_asset,
+    add_visual_geom,
+)
+from cell.mandrels.convex import DEFAULT, ConvexPieces, Settings, decompose
 from cell.mandrels.meshing import chain_edges
 from cell.mandrels.meshquery import MeshIndex, RayHits
 from cell.mandrels.patches import Patch
@@ -54,11 +62,12 @@ class MeshMandrel(Mandrel):
     casts. ``SurfaceQuery.patch`` is the triangle index, and ``layup_patches`` lists the layup triangles.
     The normal is smooth: vertex normals interpolated barycentrically at the closest point, with the
     corners on either side of an edge sharper than ``crease_angle`` [rad] kept apart (0: facet normals).
-    trimesh loads and checks the file.
+    trimesh loads and checks the file. ``collision`` is the convex decomposition's settings.
 
-    MuJoCo collides a mesh geom as its convex hull, which is wrong for a concave mesh: the hull fills the
-    concavities. The collision geom here is that hull (documented, not hidden); the project's collision
-    checks must use `clearance`, which is exact for the mesh itself.
+    MuJoCo collides a mesh geom as its convex hull, which would fill a concave mesh's concavities, so the
+    mesh is only drawn, and it collides as its convex decomposition (`convex_pieces`: CoACD, cached on
+    disk by the mesh's content hash, `cell.mandrels.convex`), within the decomposition's concavity of the
+    true surface. `clearance` stays exact for the mesh itself.
     """
 
     path: str
@@ -66,6 +75,7 @@ class MeshMandrel(Mandrel):
     mount: str = "base"
     layup_max_tilt: float = float(np.radians(80.0))
     crease_angle: float = CREASE_ANGLE
+    collision: Settings = DEFAULT
     kind: ClassVar[str] = "mesh"
 
     def source_files(self) -> tuple[Path, ...]:
@@ -260,7 +270,13 @@ class MeshMandrel(Mandrel):
         normal = self.index.smooth_normal(patch_a, np.concatenate(weights))
         return LayupSamples(np.concatenate(pts), normal, np.concatenate(area), patch_a)
 
+    @cached_property
+    def convex_pieces(self) -> ConvexPieces:
+        """The solid as convex pieces for MuJoCo's collision (`cell.mandrels.convex`, cached on disk)."""
+        return decompose(self.trimesh, self.collision)
+
     def _mj_pieces(self, child: mujoco.MjSpec, body: mujoco.MjsBody) -> None:
+        """The mesh as one visual geom, and its convex pieces as the collision geoms ``piece{i}_collision``."""
         try:
             flat = self.trimesh.convex_hull.volume <= 1e-12
         except Exception:  # qhull refuses coplanar points
@@ -271,7 +287,10 @@ class MeshMandrel(Mandrel):
                 "mesh; expected a closed mould with a thickness"
             )
         add_mesh_asset(child, "mandrel_mesh", self.trimesh)
-        add_geom_pair(body, "mesh", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="mandrel_mesh")
+        add_visual_geom(body, "mesh", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="mandrel_mesh")
+        for i, piece in enumerate(self.convex_pieces.meshes()):
+            add_mesh_asset(child, f"mandrel_piece{i}", piece)
+            add_collision_geom(body, f"piece{i}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"mandrel_piece{i}")
 
     def _inertia_resolution(self) -> float:
         return 0.0

@@ -254,7 +254,7 @@ def test_y_crotch_is_free_space_for_queries_and_mujoco_but_not_for_a_hull(tmp_pa
     mesh.export(path)
     ym = MeshMandrel(str(path), units="m", mount="file")
     assert ym.clearance(crotch[None])[0] == pytest.approx(y.clearance(crotch[None])[0], abs=_tolerance(y))
-    assert _probe_contacts(ym, crotch) > 0  # MuJoCo collides the mesh as its hull, as documented
+    # A mesh mandrel collides as its convex decomposition, not its hull: tests/unit/mandrels/test_convex.py.
 
 
 def test_mandrel_from_table_converts_mm_and_rejects_bad_keys(tmp_path) -> None:

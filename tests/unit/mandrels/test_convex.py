@@ -1,0 +1,192 @@
+"""Mesh mandrels collide as their convex decomposition (cell.mandrels.convex): a concavity is free space,
+the material is not, and the on-disk cache returns the same pieces and never trusts a damaged entry."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+import trimesh
+
+from cell.mandrels import MeshMandrel, convex
+from cell.mandrels.family import Panel
+
+PANEL = Path(__file__).parents[3] / "scenarios" / "meshes" / "curved_panel.stl"
+#: A quick CoACD (few search iterations): these tests are about what the pieces are, not how good.
+QUICK = convex.Settings(threshold=0.05, mcts_iterations=10, mcts_nodes=5, mcts_max_depth=2, resolution=500)
+#: How far CoACD moves the surface by rounding its pieces' vertices [m] (it cuts in normalised
+#: coordinates; a couple of microns measured on the family panels).
+ROUND = 1e-5
+#: Probe sphere radius [m].
+PROBE = 0.001
+
+
+class _CoarsePanel(Panel):
+    """A family panel meshed at 12.7 mm (9 x 9 top vertices): CoACD on it takes about a second."""
+
+    def resolution(self) -> float:
+        return 0.0127
+
+
+#: A saddle with a deep concavity across x: its top rises 12.9 mm from the centre to the x edges.
+SADDLE = _CoarsePanel("saddle", 0.1)
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("convex")
+
+
+@pytest.fixture(scope="module")
+def saddle(cache, tmp_path_factory) -> MeshMandrel:
+    path = tmp_path_factory.mktemp("saddle") / "saddle.stl"
+    SADDLE.mesh().export(path)
+    mandrel = MeshMandrel(str(path), units="m", mount="file", collision=QUICK)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv(convex.CACHE_ENV, str(cache))
+        assert len(mandrel.convex_pieces) > 1
+    return mandrel
+
+
+def _top(x: float, y: float) -> float:
+    """Height of the saddle's true top [m] at a grid vertex (the mesh is exact there)."""
+    gx, gy = SADDLE.top_grid(81)
+    h = SADDLE.height(gx, gy)
+    return float(SADDLE.height(np.array([x]), np.array([y]))[0] - h.min() + SADDLE.edge)
+
+
+def _compiled(mandrel: MeshMandrel, point: np.ndarray) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    spec = mujoco.MjSpec()
+    mandrel.add_to(spec.worldbody.add_body(name="chuck"))
+    probe = spec.worldbody.add_body(name="probe", pos=point)
+    probe.add_freejoint()  # a moving body: MuJoCo skips contacts between two static bodies
+    probe.add_geom(name="probe", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[PROBE, 0, 0])
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
+def _distance(model: mujoco.MjModel, data: mujoco.MjData, distmax: float = 0.05) -> float:
+    """Smallest mj_geomDistance [m] between the probe and the mandrel's collision geoms."""
+    probe = model.geom("probe").id
+    pieces = [i for i in range(model.ngeom) if model.geom(i).name.endswith("_collision")]
+    return min(mujoco.mj_geomDistance(model, data, probe, g, distmax, None) for g in pieces)
+
+
+def test_a_point_in_the_saddles_concavity_is_free_and_one_in_the_material_collides(saddle) -> None:
+    top = _top(0.0, 0.0)
+    above = np.array([0.0, 0.0, top + 0.004])
+    below = np.array([0.0, 0.0, top - 0.004])
+    # The point above is in the concavity: outside the solid, inside its convex hull.
+    assert saddle.clearance(above[None])[0] == pytest.approx(0.004, abs=1e-4)
+    assert saddle.trimesh.convex_hull.contains(above[None])[0]
+    model, data = _compiled(saddle, above)
+    assert data.ncon == 0
+    # The collision surface stands no higher above the centre than the decomposition's deviation there.
+    dev = convex.deviation(saddle.convex_pieces, np.array([[0.0, 0.0, top]]))[0]
+    assert -ROUND <= dev < 0.003
+    assert _distance(model, data) == pytest.approx(0.004 - PROBE - dev, abs=2e-4)
+    model, data = _compiled(saddle, below)
+    assert data.ncon > 0
+    assert _distance(model, data) < 0
+
+
+def test_the_pieces_contain_the_solid_and_lie_inside_its_hull(saddle) -> None:
+    """Each piece is the hull of a part of the solid: on the true top the collision surface is never
+    below it, and never above the whole hull."""
+    points = saddle.layup_samples(0.004).point
+    pieces = saddle.convex_pieces
+    hull = saddle.trimesh.convex_hull
+    one = convex.ConvexPieces((np.asarray(hull.vertices),), (np.asarray(hull.faces),), "hull", False, 0.0)
+    dev, dev_hull = convex.deviation(pieces, points), convex.deviation(one, points)
+    assert dev.min() > -ROUND
+    assert np.all(dev <= dev_hull + ROUND)
+    assert dev.max() < 0.5 * dev_hull.max()  # the concavity the hull fills (12.9 mm deep) is mostly free
+
+
+def test_a_cache_hit_gives_identical_geoms(saddle, cache, monkeypatch) -> None:
+    monkeypatch.setenv(convex.CACHE_ENV, str(cache))
+    again = MeshMandrel(saddle.path, units="m", mount="file", collision=QUICK)
+    assert not saddle.convex_pieces.from_cache and again.convex_pieces.from_cache
+    assert again.convex_pieces.key == saddle.convex_pieces.key
+    point = np.array([0.0, 0.0, 0.1])
+    (m1, _), (m2, _) = _compiled(saddle, point), _compiled(again, point)
+    assert m1.ngeom == m2.ngeom and m1.nmesh == m2.nmesh
+    np.testing.assert_array_equal(m1.mesh_vert, m2.mesh_vert)
+    np.testing.assert_array_equal(m1.mesh_face, m2.mesh_face)
+    np.testing.assert_array_equal(m1.geom_size, m2.geom_size)
+
+
+@pytest.mark.parametrize("damage", ["garbage", "truncated", "tampered", "other_key"])
+def test_a_corrupt_cache_entry_is_rebuilt_not_trusted(saddle, cache, tmp_path, monkeypatch, damage) -> None:
+    good = saddle.convex_pieces
+    root = tmp_path / "convex"
+    root.mkdir()
+    entry = root / f"{good.key}.npz"
+    entry.write_bytes((cache / "convex" / entry.name).read_bytes())
+    raw = entry.read_bytes()
+    if damage == "garbage":
+        entry.write_bytes(b"not an npz file")
+    elif damage == "truncated":
+        entry.write_bytes(raw[: len(raw) // 2])
+    else:  # a well-formed file whose content disagrees with its checksum, or that names another key
+        with np.load(entry) as data:
+            arrays = {k: data[k] for k in data.files}
+        if damage == "tampered":
+            arrays["v0"] = arrays["v0"] + 0.01
+        else:
+            arrays["key"] = np.array("0" * 64)
+        with entry.open("wb") as fh:
+            np.savez(fh, **arrays)
+    calls = []
+
+    def coacd(mesh, settings):  # stands in for CoACD (seeded: it gives the pieces it gave before)
+        calls.append(settings)
+        return good.vertices, good.faces
+
+    monkeypatch.setattr(convex, "_coacd", coacd)
+    rebuilt = convex.decompose(saddle.trimesh, QUICK, cache=root)
+    assert not rebuilt.from_cache and calls == [QUICK]
+    for a, b in zip(rebuilt.vertices, good.vertices, strict=True):
+        np.testing.assert_array_equal(a, b)
+    again = convex.decompose(saddle.trimesh, QUICK, cache=root)
+    assert again.from_cache and len(calls) == 1  # rewritten whole
+    assert not list(root.glob("*.partial"))
+
+
+def test_a_convex_mesh_is_one_piece_its_own_hull(tmp_path) -> None:
+    panel = MeshMandrel(str(PANEL))
+    pieces = convex.decompose(panel.trimesh, cache=tmp_path)
+    assert len(pieces) == 1
+    top = panel.trimesh.triangles[panel.layup_faces]
+    dev = convex.deviation(pieces, np.concatenate([top.reshape(-1, 3), top.mean(axis=1)]))
+    assert np.abs(dev).max() < 1e-9  # the collision surface is the true one
+
+
+def test_an_unwritable_cache_still_gives_the_pieces(tmp_path) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("a file where the cache folder should be")
+    box = trimesh.creation.box(extents=(0.05, 0.05, 0.01))
+    pieces = convex.decompose(box, cache=blocker / "convex")
+    assert len(pieces) == 1 and not pieces.from_cache
+
+
+def test_the_cache_folder_is_user_overridable(monkeypatch, tmp_path) -> None:
+    monkeypatch.setenv(convex.CACHE_ENV, str(tmp_path / "mine"))
+    assert convex.cache_dir() == tmp_path / "mine" / "convex"
+    monkeypatch.delenv(convex.CACHE_ENV)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert convex.cache_dir() == tmp_path / "xdg" / "afp-cell" / "convex"
+
+
+def test_the_key_follows_the_content_and_the_settings() -> None:
+    box = trimesh.creation.box(extents=(0.05, 0.05, 0.01))
+    moved = box.copy()
+    moved.apply_translation((1e-6, 0.0, 0.0))
+    key = convex.cache_key(box)
+    assert key == convex.cache_key(box.copy())
+    assert key != convex.cache_key(moved)
+    assert key != convex.cache_key(box, QUICK)
