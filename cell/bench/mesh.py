@@ -9,6 +9,11 @@ Rows: `mesh_closest_points_per_s` (200,000 points within 2 mm of the surface, on
 `plan_mesh_160k_s` (`cell plan`'s work in process: load and check the mesh, plan the tows, the quality; not
 the interpreter's start and imports). Each row also gives its CPU time: on a shared machine the wall time
 of single-threaded work can be several times its CPU time.
+
+`mandrel_decompose_s`: the convex decomposition MuJoCo collides a mesh mandrel with
+(`cell.mandrels.convex`), cold (an empty cache each run), on the bundled concave family panel
+`scenarios/meshes/saddle_r400.stl`, with its piece count, the largest deviation of the collision surface
+from the true top over the layup faces, the cache-hit time, and the bundled (convex) curved panel's time.
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ import trimesh
 from cell.bench.core import Row, median_time
 from cell.layup import tows
 from cell.layup.paths import quality
-from cell.mandrels import MeshMandrel
+from cell.mandrels import MeshMandrel, convex
 from cell.mandrels.meshing import height_field_solid
 from cell.resources import scenarios_path
 from cell.study import scenario
@@ -153,11 +158,52 @@ def _plan_row(stl: Path, folder: Path, repeats: int) -> Row:
     )
 
 
+#: The bundled mesh the decomposition row cuts: the concave family panel (the curved panel is convex).
+DECOMPOSE_MESH = "saddle_r400.stl"
+
+
+def _decompose_row(repeats: int) -> Row:
+    """`mandrel_decompose_s`: median wall time of cold decompositions of `DECOMPOSE_MESH` (no warm-up
+    run: each takes seconds, and nothing in it warms up)."""
+    mandrel = MeshMandrel(str(scenarios_path() / "meshes" / DECOMPOSE_MESH))
+    samples, cpu = [], []
+    with tempfile.TemporaryDirectory(prefix="cell-bench-convex-") as tmp:
+        for i in range(max(1, repeats)):
+            c0, t0 = time.process_time(), time.perf_counter()
+            pieces = convex.decompose(mandrel.trimesh, cache=Path(tmp) / str(i))
+            samples.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
+        hit = convex.decompose(mandrel.trimesh, cache=Path(tmp) / "0")
+        top = mandrel.trimesh.triangles[mandrel.layup_faces]
+        deviation = convex.deviation(pieces, np.concatenate([top.reshape(-1, 3), top.mean(axis=1)]))
+        panel = MeshMandrel(str(scenarios_path() / "meshes" / "curved_panel.stl"))
+        t0 = time.perf_counter()
+        convex.decompose(panel.trimesh, cache=Path(tmp) / "panel")
+        panel_s = time.perf_counter() - t0
+    return Row(
+        "mandrel_decompose_s",
+        statistics.median(samples),
+        "s",
+        higher_is_better=False,
+        extra={
+            "mesh": DECOMPOSE_MESH,
+            "faces": len(mandrel.trimesh.faces),
+            "pieces": len(pieces),
+            "max_above_mm": 1e3 * float(deviation.max()),
+            "max_below_mm": -1e3 * float(deviation.min()),
+            "cache_hit_s": hit.seconds,
+            "curved_panel_s": panel_s,
+            "cpu_s": statistics.median(cpu),
+            "samples_s": samples,
+        },
+    )
+
+
 def rows(repeats: int) -> list[Row]:
     """`mesh_closest_points_per_s` (goal 500,000/s, one thread), its ratio to trimesh on the same points
-    (`mesh_closest_points_vs_trimesh`, goal 50x) and `plan_mesh_160k_s` (goal 2 s)."""
+    (`mesh_closest_points_vs_trimesh`, goal 50x), `plan_mesh_160k_s` (goal 2 s) and `mandrel_decompose_s`."""
     with tempfile.TemporaryDirectory(prefix="cell-bench-mesh-") as tmp:
         stl = Path(tmp) / "curved_panel_160k.stl"
         fine_panel().export(stl)
         mandrel = MeshMandrel(str(stl))
-        return [*_closest_rows(mandrel, repeats), _plan_row(stl, Path(tmp), repeats)]
+        return [*_closest_rows(mandrel, repeats), _plan_row(stl, Path(tmp), repeats), _decompose_row(repeats)]
