@@ -23,7 +23,9 @@ import zipfile
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
+from typing import Any
 
+import coacd
 import igl
 import numpy as np
 import trimesh
@@ -143,8 +145,9 @@ def _read(path: Path, key: str) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarra
 def _write(path: Path, key: str, vertices: tuple[np.ndarray, ...], faces: tuple[np.ndarray, ...]) -> None:
     """Write a cache entry atomically (a temporary file beside it, then a rename); a folder that cannot
     be written leaves the cache empty, not the run failed."""
-    arrays: dict[str, np.ndarray] = {f"v{i}": v for i, v in enumerate(vertices)}
+    arrays: dict[str, Any] = {f"v{i}": v for i, v in enumerate(vertices)}
     arrays.update({f"f{i}": f for i, f in enumerate(faces)})
+    arrays.update(key=np.array(key), count=np.array(len(vertices)), checksum=np.array(_checksum(vertices, faces)))
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
@@ -152,13 +155,7 @@ def _write(path: Path, key: str, vertices: tuple[np.ndarray, ...], faces: tuple[
         return
     try:
         with os.fdopen(fd, "wb") as fh:
-            np.savez(
-                fh,
-                key=np.array(key),
-                count=np.array(len(vertices)),
-                checksum=np.array(_checksum(vertices, faces)),
-                **arrays,
-            )
+            np.savez(fh, **arrays)
         os.chmod(tmp, 0o644)  # mkstemp's 0600 would hide a shared cache from other users
         os.replace(tmp, path)
     except OSError:
@@ -168,8 +165,6 @@ def _write(path: Path, key: str, vertices: tuple[np.ndarray, ...], faces: tuple[
 
 def _coacd(mesh: trimesh.Trimesh, settings: Settings) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
     """CoACD on a manifold mesh (no remeshing preprocess: it would move the surface), each piece as its hull."""
-    import coacd  # delayed: a compiled extension that only mesh mandrels need
-
     coacd.set_log_level("error")
     parts = coacd.run_coacd(
         coacd.Mesh(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)),
@@ -202,6 +197,8 @@ def decompose(mesh: trimesh.Trimesh, settings: Settings = DEFAULT, cache: Path |
     hit = _read(path, key)
     if hit is not None:
         return ConvexPieces(hit[0], hit[1], key, True, time.perf_counter() - start)
+    vertices: tuple[np.ndarray, ...]
+    faces: tuple[np.ndarray, ...]
     if trimesh.convex.is_convex(mesh):  # its own hull: nothing to cut
         hull = mesh.convex_hull
         vertices, faces = (np.asarray(hull.vertices, float),), (np.asarray(hull.faces, np.int64),)
@@ -240,4 +237,14 @@ def deviation(pieces: ConvexPieces, points: np.ndarray) -> np.ndarray:
 _BLOCK = 4096
 
 
-__all__ = ["CACHE_ENV", "DEFAULT", "FORMAT", "ConvexPieces", "Settings", "cache_dir", "cache_key", "decompose", "deviation"]
+__all__ = [
+    "CACHE_ENV",
+    "DEFAULT",
+    "FORMAT",
+    "ConvexPieces",
+    "Settings",
+    "cache_dir",
+    "cache_key",
+    "decompose",
+    "deviation",
+]
