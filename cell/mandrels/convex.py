@@ -2,8 +2,11 @@
 
 MuJoCo collides a mesh geom as its convex hull, which fills a concave mould's concavities. A mesh mandrel
 collides instead as the union of convex pieces that CoACD (Wei et al., SIGGRAPH 2022) cuts it into: each
-piece is the hull of a part of the solid, so the union follows the surface to within the decomposition's
-concavity, and a point in a concavity (above the surface, below the whole hull) is free space.
+piece is the hull of a part of the solid, so the union holds the solid and a point in a concavity (above
+the surface, below the whole hull) is free space. CoACD stops at a concavity relative to the mesh's size;
+`_refine` then cuts every piece that still stands more than `Settings.tolerance` above the mesh in two,
+until none does (or `Settings.max_pieces`), so the collision surface is within the tolerance of the
+mesh's vertices and face centroids.
 
 The decomposition takes seconds to minutes, so its result is cached: one ``.npz`` per mesh under
 `cache_dir()`, named by the SHA-256 of the mesh's vertices and faces (in the mandrel frame, metres), the
@@ -29,6 +32,8 @@ import coacd
 import igl
 import numpy as np
 import trimesh
+from scipy.spatial import ConvexHull
+from trimesh.ray.ray_triangle import RayMeshIntersector
 
 from cell.math import as_batch
 
@@ -51,6 +56,10 @@ class Settings:
         mcts_max_depth: Cuts looked ahead (default 3).
         resolution: Surface samples of the concavity measure (default 2000).
         seed: Random seed: the same pieces on every run.
+        tolerance: After CoACD, a piece whose surface stands more than this above the mesh's own
+            vertices and face centroids inside it is cut in two, again and again (`_refine`) [m]: half the
+            0.1 mm contact-error tolerance of the scenarios (scenarios/README.md).
+        max_pieces: The refinement stops at this many pieces.
     """
 
     threshold: float = 0.02
@@ -59,6 +68,8 @@ class Settings:
     mcts_max_depth: int = 3
     resolution: int = 2000
     seed: int = 0
+    tolerance: float = 5e-5
+    max_pieces: int = 256
 
 
 #: The settings mesh mandrels collide with.
@@ -163,8 +174,9 @@ def _write(path: Path, key: str, vertices: tuple[np.ndarray, ...], faces: tuple[
             os.unlink(tmp)
 
 
-def _coacd(mesh: trimesh.Trimesh, settings: Settings) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
-    """CoACD on a manifold mesh (no remeshing preprocess: it would move the surface), each piece as its hull."""
+def _coacd(mesh: trimesh.Trimesh, settings: Settings) -> tuple[np.ndarray, ...]:
+    """CoACD on a manifold mesh (no remeshing preprocess: it would move the surface): each piece's hull
+    vertices [m]."""
     coacd.set_log_level("error")
     parts = coacd.run_coacd(
         coacd.Mesh(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)),
@@ -176,8 +188,137 @@ def _coacd(mesh: trimesh.Trimesh, settings: Settings) -> tuple[tuple[np.ndarray,
         mcts_max_depth=settings.mcts_max_depth,
         seed=settings.seed,
     )
-    hulls = [trimesh.Trimesh(v, f).convex_hull for v, f in parts]
-    return tuple(np.asarray(h.vertices, float) for h in hulls), tuple(np.asarray(h.faces, np.int64) for h in hulls)
+    return tuple(np.asarray(trimesh.Trimesh(v, f).convex_hull.vertices, float) for v, f in parts)
+
+
+#: Points within this of a plane are on it [m].
+_EPS = 1e-9
+
+
+def _planes(points: np.ndarray) -> np.ndarray:
+    """The outward face planes (K, 4) of the hull of ``points``: n . x + b <= 0 inside."""
+    return np.unique(np.round(ConvexHull(points).equations, 12), axis=0)
+
+
+def _inside(points: np.ndarray, planes: np.ndarray, eps: float = _EPS) -> np.ndarray:
+    return np.all(points @ planes[:, :3].T + planes[:, 3] <= eps, axis=1)
+
+
+def _clip(
+    mesh: trimesh.Trimesh, planes: np.ndarray, corners: np.ndarray, n_own: int, rays: RayMeshIntersector
+) -> np.ndarray:
+    """The vertices of the solid's part inside the convex region ``planes`` (K, 4) with vertices
+    ``corners`` (the first ``n_own`` of them the parent piece's own): the mesh's vertices in it, the
+    mesh's edges' crossings of the region's faces, the region's edges' crossings of the mesh, and the
+    region's corners inside the solid."""
+    v = np.asarray(mesh.vertices)
+    region = ConvexHull(corners)
+    tri = region.simplices
+    seg = np.unique(np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1), axis=0)
+    a, b = corners[seg[:, 0]], corners[seg[:, 1]]
+    hits, ray, _ = rays.intersects_location(a, b - a, multiple_hits=True)
+    hits = hits[np.einsum("ij,ij->i", hits - a[ray], b[ray] - a[ray]) <= np.einsum("ij,ij->i", *(b - a,) * 2)[ray]]
+    lo, hi = corners.min(axis=0) - 1e-6, corners.max(axis=0) + 1e-6
+    e = v[mesh.edges_unique]
+    near = np.all((e.max(axis=1) >= lo) & (e.min(axis=1) <= hi), axis=1)
+    e = e[near]
+    d0 = e[:, 0] @ planes[:, :3].T + planes[:, 3]
+    d1 = e[:, 1] @ planes[:, :3].T + planes[:, 3]
+    i, k = np.nonzero(d0 * d1 < 0)
+    t = d0[i, k] / (d0[i, k] - d1[i, k])
+    cross = e[i, 0] + t[:, None] * (e[i, 1] - e[i, 0])
+    # The parent piece's own vertices are points of the solid; a new corner on the cut counts when it is
+    # inside or on the surface (winding number 1/2 there; a hair outside only grows the piece).
+    own = np.zeros(len(corners), bool)
+    own[:n_own] = True
+    inner = corners[own | (igl.winding_number(v, np.asarray(mesh.faces, np.int64), corners) > 0.49)]
+    return np.concatenate([v[_inside(v, planes)], cross[_inside(cross, planes, 1e-7)], hits, inner])
+
+
+def _depth(samples: np.ndarray, planes: np.ndarray) -> np.ndarray:
+    """Depth (S,) [m] of the samples inside the convex region (negative outside)."""
+    return -(samples @ planes[:, :3].T + planes[:, 3]).max(axis=1)
+
+
+def _refine(
+    mesh: trimesh.Trimesh, pieces: tuple[np.ndarray, ...], settings: Settings
+) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+    """Cut every piece whose surface stands more than ``settings.tolerance`` above the mesh in two.
+
+    A piece P is the hull of a part of the solid, so the solid's part inside P has P as its hull, and a
+    plane through P's deepest surface sample splits it into the hulls of the solid inside either half
+    (`_clip`): their union still holds the solid, and each lies inside P. Of the three principal axes of
+    P's vertices, the cut's normal is the one that leaves the smaller largest depth.
+
+    Returns:
+        Per piece, its hull's vertices and triangles.
+    """
+    samples = np.concatenate([mesh.vertices, mesh.triangles_center])
+    rays = RayMeshIntersector(mesh)
+    done: list[np.ndarray] = []
+    todo = list(pieces)
+    while todo:
+        piece = todo.pop(0)
+        planes = _planes(piece)
+        depth = _depth(samples, planes)
+        if depth.max() <= settings.tolerance or len(done) + len(todo) + 2 > settings.max_pieces:
+            done.append(piece)
+            continue
+        origin = samples[np.argmax(depth)]
+        centred = piece - piece.mean(axis=0)
+        best: tuple[float, list[np.ndarray]] | None = None
+        for axis in np.linalg.svd(centred, full_matrices=False)[2]:
+            halves = []
+            for sign in (1.0, -1.0):
+                cut = np.r_[sign * axis, -sign * axis @ origin]
+                region = np.vstack([planes, cut])
+                corners, n_own = _corners(piece, cut)
+                part = _clip(mesh, region, corners, n_own, rays)
+                if len(part) >= 4 and np.linalg.matrix_rank(part - part.mean(axis=0), tol=1e-7) == 3:
+                    halves.append(part)
+            if len(halves) < 2:
+                continue
+            worst = max(float(_depth(samples, _planes(h)).max()) for h in halves)
+            if best is None or worst < best[0]:
+                best = (worst, halves)
+        if best is None:
+            done.append(piece)
+            continue
+        todo.extend(best[1])
+    hulls = [ConvexHull(p) for p in done]
+    return tuple(h.points[h.vertices] for h in hulls), tuple(_faces(h) for h in hulls)
+
+
+def _corners(piece: np.ndarray, cut: np.ndarray) -> tuple[np.ndarray, int]:
+    """The vertices of the piece's hull cut by the plane ``cut`` (4,) on its inner side: the piece's own
+    vertices there first, then the cut's crossings of its edges; and how many are its own."""
+    hull = ConvexHull(piece)
+    v = hull.points
+    keep = v[hull.vertices][v[hull.vertices] @ cut[:3] + cut[3] <= 0]
+    edges = np.unique(
+        np.sort(
+            np.concatenate([hull.simplices[:, [0, 1]], hull.simplices[:, [1, 2]], hull.simplices[:, [2, 0]]]), axis=1
+        ),
+        axis=0,
+    )
+    d = v @ cut[:3] + cut[3]
+    a, b = edges[:, 0], edges[:, 1]
+    crossing = d[a] * d[b] < 0
+    t = d[a][crossing] / (d[a][crossing] - d[b][crossing])
+    on = v[a][crossing] + t[:, None] * (v[b][crossing] - v[a][crossing])
+    return np.concatenate([keep, on]), len(keep)
+
+
+def _faces(hull: ConvexHull) -> np.ndarray:
+    """The hull's triangles as indices into its own vertices, wound outward."""
+    index = np.full(len(hull.points), -1)
+    index[hull.vertices] = np.arange(len(hull.vertices))
+    faces = index[hull.simplices]
+    tri = hull.points[hull.simplices]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    flip = np.einsum("ij,ij->i", normal, hull.equations[:, :3]) < 0
+    faces[flip] = faces[flip][:, ::-1]
+    return faces.astype(np.int64)
 
 
 def decompose(mesh: trimesh.Trimesh, settings: Settings = DEFAULT, cache: Path | None = None) -> ConvexPieces:
@@ -203,7 +344,7 @@ def decompose(mesh: trimesh.Trimesh, settings: Settings = DEFAULT, cache: Path |
         hull = mesh.convex_hull
         vertices, faces = (np.asarray(hull.vertices, float),), (np.asarray(hull.faces, np.int64),)
     else:
-        vertices, faces = _coacd(mesh, settings)
+        vertices, faces = _refine(mesh, _coacd(mesh, settings), settings)
     _write(path, key, vertices, faces)
     return ConvexPieces(vertices, faces, key, False, time.perf_counter() - start)
 
@@ -222,10 +363,9 @@ def deviation(pieces: ConvexPieces, points: np.ndarray) -> np.ndarray:
     for mesh in pieces.meshes():
         vertices, faces = np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
         d = np.sqrt(igl.point_mesh_squared_distance(p, vertices, faces)[0])
-        normal = mesh.face_normals
-        offset = np.einsum("ij,ij->i", normal, mesh.triangles[:, 0])
-        within = np.concatenate(  # a convex solid: inside every face's plane (in blocks: (block, F) floats)
-            [(p[i : i + _BLOCK] @ normal.T - offset).max(axis=1) < 0 for i in range(0, len(p), _BLOCK)]
+        planes = _planes(vertices)  # qhull's planes: a sliver triangle's own normal can be zero
+        within = np.concatenate(  # a convex solid: inside every face's plane (in blocks: (block, K) floats)
+            [_depth(p[i : i + _BLOCK], planes) > 0 for i in range(0, len(p), _BLOCK)]
         )
         depth = np.where(within, np.maximum(depth, d), depth)
         inside |= within

@@ -66,7 +66,7 @@ class MeshMandrel(Mandrel):
 
     MuJoCo collides a mesh geom as its convex hull, which would fill a concave mesh's concavities, so the
     mesh is only drawn, and it collides as its convex decomposition (`convex_pieces`: CoACD, cached on
-    disk by the mesh's content hash, `cell.mandrels.convex`), within the decomposition's concavity of the
+    disk by the mesh's content hash, `cell.mandrels.convex`), within `convex.Settings.tolerance` of the
     true surface. `clearance` stays exact for the mesh itself.
     """
 

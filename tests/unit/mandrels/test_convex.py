@@ -14,8 +14,11 @@ from cell.mandrels import MeshMandrel, convex
 from cell.mandrels.family import Panel
 
 PANEL = Path(__file__).parents[3] / "scenarios" / "meshes" / "curved_panel.stl"
-#: A quick CoACD (few search iterations): these tests are about what the pieces are, not how good.
-QUICK = convex.Settings(threshold=0.05, mcts_iterations=10, mcts_nodes=5, mcts_max_depth=2, resolution=500)
+#: A quick CoACD (few search iterations) and no refinement: these tests are about what the pieces are,
+#: not how good.
+QUICK = convex.Settings(
+    threshold=0.05, mcts_iterations=10, mcts_nodes=5, mcts_max_depth=2, resolution=500, tolerance=1.0
+)
 #: How far CoACD moves the surface by rounding its pieces' vertices [m] (it cuts in normalised
 #: coordinates; a couple of microns measured on the family panels).
 ROUND = 1e-5
@@ -145,7 +148,7 @@ def test_a_corrupt_cache_entry_is_rebuilt_not_trusted(saddle, cache, tmp_path, m
 
     def coacd(mesh, settings):  # stands in for CoACD (seeded: it gives the pieces it gave before)
         calls.append(settings)
-        return good.vertices, good.faces
+        return good.vertices
 
     monkeypatch.setattr(convex, "_coacd", coacd)
     rebuilt = convex.decompose(saddle.trimesh, QUICK, cache=root)
@@ -190,3 +193,23 @@ def test_the_key_follows_the_content_and_the_settings() -> None:
     assert key == convex.cache_key(box.copy())
     assert key != convex.cache_key(moved)
     assert key != convex.cache_key(box, QUICK)
+
+
+def test_refinement_cuts_the_pieces_until_they_stand_within_the_tolerance(saddle) -> None:
+    """Each cut piece is the hull of the solid inside one half of its parent: the union still holds the
+    solid, and on the mesh's own vertices and face centroids no piece stands above it by more than the
+    tolerance (or the pieces have reached their limit)."""
+    mesh = saddle.trimesh
+    samples = np.concatenate([mesh.vertices, mesh.triangles_center])
+    coarse = saddle.convex_pieces
+    before = convex.deviation(coarse, samples)
+    tolerance = 0.25 * float(before.max())
+    settings = convex.Settings(tolerance=tolerance, max_pieces=64)
+    vertices, faces = convex._refine(mesh, coarse.vertices, settings)
+    fine = convex.ConvexPieces(vertices, faces, "", False, 0.0)
+    after = convex.deviation(fine, samples)
+    assert len(coarse) < len(fine) <= 64
+    assert after.min() > -ROUND
+    assert after.max() <= tolerance + 1e-12 or len(fine) == 64
+    # Each piece is wound outward (MuJoCo and `deviation` read the faces): positive volume.
+    assert all(m.volume > 0 for m in fine.meshes())
