@@ -236,8 +236,15 @@ def _clip(
 
 
 def _depth(samples: np.ndarray, planes: np.ndarray) -> np.ndarray:
-    """Depth (S,) [m] of the samples inside the convex region (negative outside)."""
-    return -(samples @ planes[:, :3].T + planes[:, 3]).max(axis=1)
+    """Depth (S,) [m] of the samples inside the convex region (negative outside), in blocks of
+    `_BLOCK` samples: (block, K) floats at a time."""
+    return np.concatenate(
+        [
+            -(samples[i : i + _BLOCK] @ planes[:, :3].T + planes[:, 3]).max(axis=1)
+            for i in range(0, len(samples), _BLOCK)
+        ]
+        or [np.zeros(0)]
+    )
 
 
 def _refine(
@@ -364,9 +371,7 @@ def deviation(pieces: ConvexPieces, points: np.ndarray) -> np.ndarray:
         vertices, faces = np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
         d = np.sqrt(igl.point_mesh_squared_distance(p, vertices, faces)[0])
         planes = _planes(vertices)  # qhull's planes: a sliver triangle's own normal can be zero
-        within = np.concatenate(  # a convex solid: inside every face's plane (in blocks: (block, K) floats)
-            [_depth(p[i : i + _BLOCK], planes) > 0 for i in range(0, len(p), _BLOCK)]
-        )
+        within = _depth(p, planes) > 0  # a convex solid: inside every face's plane
         depth = np.where(within, np.maximum(depth, d), depth)
         inside |= within
         outside = np.minimum(outside, d)
