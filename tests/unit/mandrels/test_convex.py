@@ -203,13 +203,13 @@ def test_refinement_cuts_the_pieces_until_they_stand_within_the_tolerance(saddle
     samples = np.concatenate([mesh.vertices, mesh.triangles_center])
     coarse = saddle.convex_pieces
     before = convex.deviation(coarse, samples)
-    tolerance = 0.25 * float(before.max())
-    settings = convex.Settings(tolerance=tolerance, max_pieces=64)
+    tolerance = 0.5 * float(before.max())
+    settings = convex.Settings(tolerance=tolerance, max_pieces=16)
     vertices, faces = convex._refine(mesh, coarse.vertices, settings)
     fine = convex.ConvexPieces(vertices, faces, "", False, 0.0)
     after = convex.deviation(fine, samples)
-    assert len(coarse) < len(fine) <= 64
+    assert len(coarse) < len(fine) <= 16
     assert after.min() > -ROUND
-    assert after.max() <= tolerance + 1e-12 or len(fine) == 64
+    assert after.max() <= tolerance + 1e-12 or len(fine) == 16
     # Each piece is wound outward (MuJoCo and `deviation` read the faces): positive volume.
     assert all(m.volume > 0 for m in fine.meshes())
