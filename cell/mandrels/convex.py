@@ -33,7 +33,6 @@ import igl
 import numpy as np
 import trimesh
 from scipy.spatial import ConvexHull
-from trimesh.ray.ray_triangle import RayMeshIntersector
 
 from cell.math import as_batch
 
@@ -204,35 +203,54 @@ def _inside(points: np.ndarray, planes: np.ndarray, eps: float = _EPS) -> np.nda
     return np.all(points @ planes[:, :3].T + planes[:, 3] <= eps, axis=1)
 
 
-def _clip(
-    mesh: trimesh.Trimesh, planes: np.ndarray, corners: np.ndarray, n_own: int, rays: RayMeshIntersector
-) -> np.ndarray:
+def _clip(mesh: trimesh.Trimesh, planes: np.ndarray, corners: np.ndarray, n_own: int) -> np.ndarray:
     """The vertices of the solid's part inside the convex region ``planes`` (K, 4) with vertices
     ``corners`` (the first ``n_own`` of them the parent piece's own): the mesh's vertices in it, the
-    mesh's edges' crossings of the region's faces, the region's edges' crossings of the mesh, and the
-    region's corners inside the solid."""
+    mesh's edges' crossings of the region's faces, the region's edges' crossings of the mesh's
+    triangles, and the region's corners inside the solid. Only mesh elements in the region's box count."""
     v = np.asarray(mesh.vertices)
-    region = ConvexHull(corners)
-    tri = region.simplices
-    seg = np.unique(np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1), axis=0)
-    a, b = corners[seg[:, 0]], corners[seg[:, 1]]
-    hits, ray, _ = rays.intersects_location(a, b - a, multiple_hits=True)
-    hits = hits[np.einsum("ij,ij->i", hits - a[ray], b[ray] - a[ray]) <= np.einsum("ij,ij->i", *(b - a,) * 2)[ray]]
     lo, hi = corners.min(axis=0) - 1e-6, corners.max(axis=0) + 1e-6
+    box = np.all((v >= lo) & (v <= hi), axis=1)
     e = v[mesh.edges_unique]
-    near = np.all((e.max(axis=1) >= lo) & (e.min(axis=1) <= hi), axis=1)
-    e = e[near]
+    e = e[np.all((e.max(axis=1) >= lo) & (e.min(axis=1) <= hi), axis=1)]
     d0 = e[:, 0] @ planes[:, :3].T + planes[:, 3]
     d1 = e[:, 1] @ planes[:, :3].T + planes[:, 3]
     i, k = np.nonzero(d0 * d1 < 0)
     t = d0[i, k] / (d0[i, k] - d1[i, k])
     cross = e[i, 0] + t[:, None] * (e[i, 1] - e[i, 0])
+    tri = mesh.triangles
+    tri = tri[np.all((tri.max(axis=1) >= lo) & (tri.min(axis=1) <= hi), axis=1)]
+    simplices = ConvexHull(corners).simplices
+    seg = np.unique(
+        np.sort(np.concatenate([simplices[:, [0, 1]], simplices[:, [1, 2]], simplices[:, [2, 0]]]), axis=1), axis=0
+    )
+    hits = _segment_hits(corners[seg[:, 0]], corners[seg[:, 1]], tri)
     # The parent piece's own vertices are points of the solid; a new corner on the cut counts when it is
     # inside or on the surface (winding number 1/2 there; a hair outside only grows the piece).
     own = np.zeros(len(corners), bool)
     own[:n_own] = True
     inner = corners[own | (igl.winding_number(v, np.asarray(mesh.faces, np.int64), corners) > 0.49)]
-    return np.concatenate([v[_inside(v, planes)], cross[_inside(cross, planes, 1e-7)], hits, inner])
+    return np.concatenate([v[box][_inside(v[box], planes)], cross[_inside(cross, planes, 1e-7)], hits, inner])
+
+
+def _segment_hits(a: np.ndarray, b: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Where segments a-b (S, 3) cross triangles (T, 3, 3): Moller-Trumbore on every pair, (H, 3) [m]."""
+    if len(a) == 0 or len(tri) == 0:
+        return np.zeros((0, 3))
+    d = (b - a)[:, None]  # (S, 1, 3)
+    e1, e2 = (tri[:, 1] - tri[:, 0])[None], (tri[:, 2] - tri[:, 0])[None]  # (1, T, 3)
+    p = np.cross(d, e2)
+    det = np.einsum("stj,stj->st", np.broadcast_to(e1, p.shape), p)
+    ok = np.abs(det) > 1e-18
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = a[:, None] - tri[None, :, 0]
+    u = np.einsum("stj,stj->st", s, p) * inv
+    q = np.cross(s, np.broadcast_to(e1, s.shape))
+    w = np.einsum("stj,stj->st", np.broadcast_to(d, q.shape), q) * inv
+    t = np.einsum("stj,stj->st", np.broadcast_to(e2, q.shape), q) * inv
+    hit = ok & (u >= 0) & (w >= 0) & (u + w <= 1) & (t >= 0) & (t <= 1)
+    si, _ = np.nonzero(hit)
+    return a[si] + t[hit][:, None] * (b - a)[si]
 
 
 def _depth(samples: np.ndarray, planes: np.ndarray) -> np.ndarray:
@@ -261,17 +279,19 @@ def _refine(
         Per piece, its hull's vertices and triangles.
     """
     samples = np.concatenate([mesh.vertices, mesh.triangles_center])
-    rays = RayMeshIntersector(mesh)
     done: list[np.ndarray] = []
     todo = list(pieces)
     while todo:
         piece = todo.pop(0)
         planes = _planes(piece)
-        depth = _depth(samples, planes)
-        if depth.max() <= settings.tolerance or len(done) + len(todo) + 2 > settings.max_pieces:
+        # Only the samples in the piece's box can be inside it, or inside its halves.
+        lo, hi = piece.min(axis=0) - 1e-6, piece.max(axis=0) + 1e-6
+        local = samples[np.all((samples >= lo) & (samples <= hi), axis=1)]
+        depth = _depth(local, planes)
+        if len(local) == 0 or depth.max() <= settings.tolerance or len(done) + len(todo) + 2 > settings.max_pieces:
             done.append(piece)
             continue
-        origin = samples[np.argmax(depth)]
+        origin = local[np.argmax(depth)]
         centred = piece - piece.mean(axis=0)
         best: tuple[float, list[np.ndarray]] | None = None
         for axis in np.linalg.svd(centred, full_matrices=False)[2]:
@@ -280,12 +300,12 @@ def _refine(
                 cut = np.r_[sign * axis, -sign * axis @ origin]
                 region = np.vstack([planes, cut])
                 corners, n_own = _corners(piece, cut)
-                part = _clip(mesh, region, corners, n_own, rays)
+                part = _clip(mesh, region, corners, n_own)
                 if len(part) >= 4 and np.linalg.matrix_rank(part - part.mean(axis=0), tol=1e-7) == 3:
                     halves.append(part)
             if len(halves) < 2:
                 continue
-            worst = max(float(_depth(samples, _planes(h)).max()) for h in halves)
+            worst = max(float(_depth(local, _planes(h)).max()) for h in halves)
             if best is None or worst < best[0]:
                 best = (worst, halves)
         if best is None:
