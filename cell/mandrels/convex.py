@@ -1,0 +1,415 @@
+"""Convex pieces of a mesh mandrel for MuJoCo's collision, by CoACD, cached on disk by content hash.
+
+MuJoCo collides a mesh geom as its convex hull, which fills a concave mould's concavities. A mesh mandrel
+collides instead as the union of convex pieces that CoACD (Wei et al., SIGGRAPH 2022) cuts it into: each
+piece is the hull of a part of the solid, so the union holds the solid and a point in a concavity (above
+the surface, below the whole hull) is free space. CoACD stops at a concavity relative to the mesh's size;
+`_refine` then cuts every piece that still stands more than `Settings.tolerance` above the mesh in two,
+until none does (or `Settings.max_pieces`), so the collision surface is within the tolerance of the
+mesh's vertices and face centroids.
+
+The decomposition takes seconds to minutes, so its result is cached: one ``.npz`` per mesh under
+`cache_dir()`, named by the SHA-256 of the mesh's vertices and faces (in the mandrel frame, metres), the
+decomposition's parameters, CoACD's version and `FORMAT`. An entry is written whole to a temporary file
+beside it and renamed into place, so a killed run leaves no partial entry; an entry that fails to load,
+names another key or fails its checksum is decomposed again and rewritten, never trusted.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import os
+import tempfile
+import time
+import zipfile
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import coacd
+import igl
+import numpy as np
+import trimesh
+from scipy.spatial import ConvexHull
+
+from cell.math import as_batch
+
+#: Environment variable that overrides the cache folder.
+CACHE_ENV = "CELL_CACHE_DIR"
+#: Layout version of a cache entry; a change makes every old entry a miss.
+FORMAT = 1
+
+
+@dataclass(frozen=True)
+class Settings:
+    """CoACD's parameters (its names; `cache_key` includes them all).
+
+    Attributes:
+        threshold: Concavity threshold that ends the cutting, relative to the mesh's size (CoACD: 0.01 to
+            1, default 0.05). At 0.02 the bundled family panels collide within a fraction of a millimetre of
+            their true top (measured, models/mandrels/README.md).
+        mcts_iterations: Monte Carlo tree search iterations per cut (CoACD's default 150).
+        mcts_nodes: Children explored per search node (default 20).
+        mcts_max_depth: Cuts looked ahead (default 3).
+        resolution: Surface samples of the concavity measure (default 2000).
+        seed: Random seed: the same pieces on every run.
+        tolerance: After CoACD, a piece whose surface stands more than this above the mesh's own
+            vertices and face centroids inside it is cut in two, again and again (`_refine`) [m]: half the
+            0.1 mm contact-error tolerance of the scenarios (scenarios/README.md).
+        max_pieces: The refinement stops at this many pieces.
+    """
+
+    threshold: float = 0.02
+    mcts_iterations: int = 150
+    mcts_nodes: int = 20
+    mcts_max_depth: int = 3
+    resolution: int = 2000
+    seed: int = 0
+    tolerance: float = 5e-5
+    max_pieces: int = 256
+
+
+#: The settings mesh mandrels collide with.
+DEFAULT = Settings()
+
+
+@dataclass(frozen=True, eq=False)
+class ConvexPieces:
+    """A solid as the union of convex pieces.
+
+    Attributes:
+        vertices: Per piece, its hull's vertices (V_i, 3) [m].
+        faces: Per piece, its hull's triangles (F_i, 3), indices into that piece's vertices.
+        key: The cache key (hex SHA-256) of the mesh and parameters they came from.
+        from_cache: True when read from the cache, False when decomposed now.
+        seconds: Wall time to get them (decomposition or cache read) [s].
+    """
+
+    vertices: tuple[np.ndarray, ...]
+    faces: tuple[np.ndarray, ...]
+    key: str
+    from_cache: bool
+    seconds: float
+
+    def __len__(self) -> int:
+        return len(self.vertices)
+
+    def meshes(self) -> list[trimesh.Trimesh]:
+        """The pieces as trimesh solids [m]."""
+        return [trimesh.Trimesh(v, f, process=False) for v, f in zip(self.vertices, self.faces, strict=True)]
+
+
+def cache_dir() -> Path:
+    """The cache folder: ``$CELL_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/afp-cell`` (``~/.cache/afp-cell``),
+    with the convex pieces in its ``convex/`` subfolder."""
+    root = os.environ.get(CACHE_ENV)
+    if not root:
+        xdg = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+        root = str(Path(xdg) / "afp-cell")
+    return Path(root) / "convex"
+
+
+def _coacd_version() -> str:
+    try:
+        return metadata.version("coacd")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def cache_key(mesh: trimesh.Trimesh, settings: Settings = DEFAULT) -> str:
+    """SHA-256 (hex) of the mesh's vertices and faces and of everything else the pieces depend on."""
+    h = hashlib.sha256()
+    h.update(f"cell-convex/{FORMAT}/coacd-{_coacd_version()}/{settings!r}".encode())
+    h.update(np.ascontiguousarray(mesh.vertices, dtype="<f8").tobytes())
+    h.update(np.ascontiguousarray(mesh.faces, dtype="<i8").tobytes())
+    return h.hexdigest()
+
+
+def _checksum(vertices: tuple[np.ndarray, ...], faces: tuple[np.ndarray, ...]) -> str:
+    h = hashlib.sha256()
+    for v, f in zip(vertices, faces, strict=True):
+        h.update(np.ascontiguousarray(v, dtype="<f8").tobytes())
+        h.update(np.ascontiguousarray(f, dtype="<i8").tobytes())
+    return h.hexdigest()
+
+
+def _read(path: Path, key: str) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]] | None:
+    """The pieces of a cache entry, or None when it is missing, unreadable, another key's or corrupt."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if str(data["key"]) != key:
+                return None
+            n = int(data["count"])
+            vertices = tuple(np.asarray(data[f"v{i}"], float) for i in range(n))
+            faces = tuple(np.asarray(data[f"f{i}"], np.int64) for i in range(n))
+            checksum = str(data["checksum"])
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+        return None
+    if n == 0 or checksum != _checksum(vertices, faces):
+        return None
+    return vertices, faces
+
+
+def _write(path: Path, key: str, vertices: tuple[np.ndarray, ...], faces: tuple[np.ndarray, ...]) -> None:
+    """Write a cache entry atomically (a temporary file beside it, then a rename); a folder that cannot
+    be written leaves the cache empty, not the run failed."""
+    arrays: dict[str, Any] = {f"v{i}": v for i, v in enumerate(vertices)}
+    arrays.update({f"f{i}": f for i, f in enumerate(faces)})
+    arrays.update(key=np.array(key), count=np.array(len(vertices)), checksum=np.array(_checksum(vertices, faces)))
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
+    except OSError:
+        return
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)
+        os.chmod(tmp, 0o644)  # mkstemp's 0600 would hide a shared cache from other users
+        os.replace(tmp, path)
+    except OSError:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+
+
+def _coacd(mesh: trimesh.Trimesh, settings: Settings) -> tuple[np.ndarray, ...]:
+    """CoACD on a manifold mesh (no remeshing preprocess: it would move the surface): each piece's hull
+    vertices [m]."""
+    coacd.set_log_level("error")
+    parts = coacd.run_coacd(
+        coacd.Mesh(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)),
+        threshold=settings.threshold,
+        preprocess_mode="off",
+        resolution=settings.resolution,
+        mcts_nodes=settings.mcts_nodes,
+        mcts_iterations=settings.mcts_iterations,
+        mcts_max_depth=settings.mcts_max_depth,
+        seed=settings.seed,
+    )
+    return tuple(np.asarray(trimesh.Trimesh(v, f).convex_hull.vertices, float) for v, f in parts)
+
+
+#: Points within this of a plane are on it [m].
+_EPS = 1e-9
+
+
+def _planes(points: np.ndarray) -> np.ndarray:
+    """The outward face planes (K, 4) of the hull of ``points``: n . x + b <= 0 inside."""
+    return np.unique(np.round(ConvexHull(points).equations, 12), axis=0)
+
+
+def _inside(points: np.ndarray, planes: np.ndarray, eps: float = _EPS) -> np.ndarray:
+    return np.all(points @ planes[:, :3].T + planes[:, 3] <= eps, axis=1)
+
+
+def _clip(mesh: trimesh.Trimesh, planes: np.ndarray, corners: np.ndarray, n_own: int) -> np.ndarray:
+    """The vertices of the solid's part inside the convex region ``planes`` (K, 4) with vertices
+    ``corners`` (the first ``n_own`` of them the parent piece's own): the mesh's vertices in it, the
+    mesh's edges' crossings of the region's faces, the region's edges' crossings of the mesh's
+    triangles, and the region's corners inside the solid. Only mesh elements in the region's box count."""
+    v = np.asarray(mesh.vertices)
+    lo, hi = corners.min(axis=0) - 1e-6, corners.max(axis=0) + 1e-6
+    box = np.all((v >= lo) & (v <= hi), axis=1)
+    e = v[mesh.edges_unique]
+    e = e[np.all((e.max(axis=1) >= lo) & (e.min(axis=1) <= hi), axis=1)]
+    d0 = e[:, 0] @ planes[:, :3].T + planes[:, 3]
+    d1 = e[:, 1] @ planes[:, :3].T + planes[:, 3]
+    i, k = np.nonzero(d0 * d1 < 0)
+    t = d0[i, k] / (d0[i, k] - d1[i, k])
+    cross = e[i, 0] + t[:, None] * (e[i, 1] - e[i, 0])
+    tri = mesh.triangles
+    tri = tri[np.all((tri.max(axis=1) >= lo) & (tri.min(axis=1) <= hi), axis=1)]
+    simplices = ConvexHull(corners).simplices
+    seg = np.unique(
+        np.sort(np.concatenate([simplices[:, [0, 1]], simplices[:, [1, 2]], simplices[:, [2, 0]]]), axis=1), axis=0
+    )
+    hits = _segment_hits(corners[seg[:, 0]], corners[seg[:, 1]], tri)
+    # The parent piece's own vertices are points of the solid; a new corner on the cut counts when it is
+    # inside or on the surface (winding number 1/2 there; a hair outside only grows the piece).
+    own = np.zeros(len(corners), bool)
+    own[:n_own] = True
+    inner = corners[own | (igl.winding_number(v, np.asarray(mesh.faces, np.int64), corners) > 0.49)]
+    return np.concatenate([v[box][_inside(v[box], planes)], cross[_inside(cross, planes, 1e-7)], hits, inner])
+
+
+def _segment_hits(a: np.ndarray, b: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Where segments a-b (S, 3) cross triangles (T, 3, 3): Moller-Trumbore on every pair, (H, 3) [m]."""
+    if len(a) == 0 or len(tri) == 0:
+        return np.zeros((0, 3))
+    d = (b - a)[:, None]  # (S, 1, 3)
+    e1, e2 = (tri[:, 1] - tri[:, 0])[None], (tri[:, 2] - tri[:, 0])[None]  # (1, T, 3)
+    p = np.cross(d, e2)
+    det = np.einsum("stj,stj->st", np.broadcast_to(e1, p.shape), p)
+    ok = np.abs(det) > 1e-18
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = a[:, None] - tri[None, :, 0]
+    u = np.einsum("stj,stj->st", s, p) * inv
+    q = np.cross(s, np.broadcast_to(e1, s.shape))
+    w = np.einsum("stj,stj->st", np.broadcast_to(d, q.shape), q) * inv
+    t = np.einsum("stj,stj->st", np.broadcast_to(e2, q.shape), q) * inv
+    hit = ok & (u >= 0) & (w >= 0) & (u + w <= 1) & (t >= 0) & (t <= 1)
+    si, _ = np.nonzero(hit)
+    return a[si] + t[hit][:, None] * (b - a)[si]
+
+
+def _depth(samples: np.ndarray, planes: np.ndarray) -> np.ndarray:
+    """Depth (S,) [m] of the samples inside the convex region (negative outside), in blocks of
+    `_BLOCK` samples: (block, K) floats at a time."""
+    return np.concatenate(
+        [
+            -(samples[i : i + _BLOCK] @ planes[:, :3].T + planes[:, 3]).max(axis=1)
+            for i in range(0, len(samples), _BLOCK)
+        ]
+        or [np.zeros(0)]
+    )
+
+
+def _refine(
+    mesh: trimesh.Trimesh, pieces: tuple[np.ndarray, ...], settings: Settings
+) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+    """Cut every piece whose surface stands more than ``settings.tolerance`` above the mesh in two.
+
+    A piece P is the hull of a part of the solid, so the solid's part inside P has P as its hull, and a
+    plane through P's deepest surface sample splits it into the hulls of the solid inside either half
+    (`_clip`): their union still holds the solid, and each lies inside P. Of the three principal axes of
+    P's vertices, the cut's normal is the one that leaves the smaller largest depth.
+
+    Returns:
+        Per piece, its hull's vertices and triangles.
+    """
+    samples = np.concatenate([mesh.vertices, mesh.triangles_center])
+    done: list[np.ndarray] = []
+    todo = list(pieces)
+    while todo:
+        piece = todo.pop(0)
+        planes = _planes(piece)
+        # Only the samples in the piece's box can be inside it, or inside its halves.
+        lo, hi = piece.min(axis=0) - 1e-6, piece.max(axis=0) + 1e-6
+        local = samples[np.all((samples >= lo) & (samples <= hi), axis=1)]
+        depth = _depth(local, planes)
+        if len(local) == 0 or depth.max() <= settings.tolerance or len(done) + len(todo) + 2 > settings.max_pieces:
+            done.append(piece)
+            continue
+        origin = local[np.argmax(depth)]
+        centred = piece - piece.mean(axis=0)
+        best: tuple[float, list[np.ndarray]] | None = None
+        for axis in np.linalg.svd(centred, full_matrices=False)[2]:
+            halves = []
+            for sign in (1.0, -1.0):
+                cut = np.r_[sign * axis, -sign * axis @ origin]
+                region = np.vstack([planes, cut])
+                corners, n_own = _corners(piece, cut)
+                part = _clip(mesh, region, corners, n_own)
+                if len(part) >= 4 and np.linalg.matrix_rank(part - part.mean(axis=0), tol=1e-7) == 3:
+                    halves.append(part)
+            if len(halves) < 2:
+                continue
+            worst = max(float(_depth(local, _planes(h)).max()) for h in halves)
+            if best is None or worst < best[0]:
+                best = (worst, halves)
+        if best is None:
+            done.append(piece)
+            continue
+        todo.extend(best[1])
+    hulls = [ConvexHull(p) for p in done]
+    return tuple(h.points[h.vertices] for h in hulls), tuple(_faces(h) for h in hulls)
+
+
+def _corners(piece: np.ndarray, cut: np.ndarray) -> tuple[np.ndarray, int]:
+    """The vertices of the piece's hull cut by the plane ``cut`` (4,) on its inner side: the piece's own
+    vertices there first, then the cut's crossings of its edges; and how many are its own."""
+    hull = ConvexHull(piece)
+    v = hull.points
+    keep = v[hull.vertices][v[hull.vertices] @ cut[:3] + cut[3] <= 0]
+    edges = np.unique(
+        np.sort(
+            np.concatenate([hull.simplices[:, [0, 1]], hull.simplices[:, [1, 2]], hull.simplices[:, [2, 0]]]), axis=1
+        ),
+        axis=0,
+    )
+    d = v @ cut[:3] + cut[3]
+    a, b = edges[:, 0], edges[:, 1]
+    crossing = d[a] * d[b] < 0
+    t = d[a][crossing] / (d[a][crossing] - d[b][crossing])
+    on = v[a][crossing] + t[:, None] * (v[b][crossing] - v[a][crossing])
+    return np.concatenate([keep, on]), len(keep)
+
+
+def _faces(hull: ConvexHull) -> np.ndarray:
+    """The hull's triangles as indices into its own vertices, wound outward."""
+    index = np.full(len(hull.points), -1)
+    index[hull.vertices] = np.arange(len(hull.vertices))
+    faces = index[hull.simplices]
+    tri = hull.points[hull.simplices]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    flip = np.einsum("ij,ij->i", normal, hull.equations[:, :3]) < 0
+    faces[flip] = faces[flip][:, ::-1]
+    return faces.astype(np.int64)
+
+
+def decompose(mesh: trimesh.Trimesh, settings: Settings = DEFAULT, cache: Path | None = None) -> ConvexPieces:
+    """The convex pieces of a closed mesh [m], from the cache or decomposed now (and cached).
+
+    Args:
+        mesh: A watertight, consistently wound solid [m] (in the frame the pieces are wanted in).
+        settings: CoACD's parameters.
+        cache: The cache folder (default `cache_dir()`).
+
+    Returns:
+        The pieces, with their cache key and whether they came from the cache.
+    """
+    start = time.perf_counter()
+    key = cache_key(mesh, settings)
+    path = (cache or cache_dir()) / f"{key}.npz"
+    hit = _read(path, key)
+    if hit is not None:
+        return ConvexPieces(hit[0], hit[1], key, True, time.perf_counter() - start)
+    vertices: tuple[np.ndarray, ...]
+    faces: tuple[np.ndarray, ...]
+    if trimesh.convex.is_convex(mesh):  # its own hull: nothing to cut
+        hull = mesh.convex_hull
+        vertices, faces = (np.asarray(hull.vertices, float),), (np.asarray(hull.faces, np.int64),)
+    else:
+        vertices, faces = _refine(mesh, _coacd(mesh, settings), settings)
+    _write(path, key, vertices, faces)
+    return ConvexPieces(vertices, faces, key, False, time.perf_counter() - start)
+
+
+def deviation(pieces: ConvexPieces, points: np.ndarray) -> np.ndarray:
+    """Signed distance (N,) [m] from points (N, 3) [m] to the surface of the pieces' union, positive inside.
+
+    For points on the true surface this is how far the collision surface stands above it (positive) or
+    below it (negative). Outside every piece it is exact (the nearest piece's distance); inside, it is the
+    depth in the piece that holds the point deepest, a lower bound of the depth in the union.
+    """
+    p = as_batch(points, (3,), "points")
+    inside = np.zeros(len(p), bool)
+    depth = np.zeros(len(p))
+    outside = np.full(len(p), np.inf)
+    for mesh in pieces.meshes():
+        vertices, faces = np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
+        d = np.sqrt(igl.point_mesh_squared_distance(p, vertices, faces)[0])
+        planes = _planes(vertices)  # qhull's planes: a sliver triangle's own normal can be zero
+        within = _depth(p, planes) > 0  # a convex solid: inside every face's plane
+        depth = np.where(within, np.maximum(depth, d), depth)
+        inside |= within
+        outside = np.minimum(outside, d)
+    return np.where(inside, depth, -outside)
+
+
+#: Points per block in `deviation`.
+_BLOCK = 4096
+
+
+__all__ = [
+    "CACHE_ENV",
+    "DEFAULT",
+    "FORMAT",
+    "ConvexPieces",
+    "Settings",
+    "cache_dir",
+    "cache_key",
+    "decompose",
+    "deviation",
+]
