@@ -336,6 +336,10 @@ class Layup:
         work_azimuth: Stage azimuth at which the "geodesic" pattern's courses are laid [rad] (0: the
             stage's +x): the stage turns course i at mandrel azimuth phi_i there (stage angle
             work_azimuth - phi_i), so it chooses where the arm works on the dome.
+        corner_clearance: Bowl: every ply leaves out the ring about the flange-dome corner that the
+            compaction roller cannot reach (`corner_band`): a square inside corner takes a radius filler or
+            a hand-laid patch, not AFP courses. False lays into the corner as the paper's program does (the
+            roller's cylinder against the mandrel is not checked).
         strategy: How the courses run (`cell.layup.strategies.STRATEGIES`): "plane_cut" (the paper's
             plane cut and offsets, and the bowl and Y patterns), "geodesic", "parallel", "fixed_angle"
             (courses over the layup surface facing within ``max_tilt`` of +z, on any mandrel; the program's
@@ -358,6 +362,7 @@ class Layup:
     drop_tows: bool = True
     work_azimuth: float = 0.0
     strategy: str = "auto"
+    corner_clearance: bool = False
 
     def __post_init__(self) -> None:
         if not self.rules:
@@ -410,6 +415,7 @@ LAYUP_KEYS: dict[str, tuple[str, float, str]] = {
     "drop_tows": ("drop_tows", 1, "boolean"),
     "work_azimuth_deg": ("work_azimuth", float(np.pi / 180), "number"),
     "strategy": ("strategy", 1, "string"),
+    "corner_clearance": ("corner_clearance", 1, "boolean"),
 }
 
 
@@ -906,8 +912,11 @@ def _bowl(bowl: Bowl, layup: Layup, pattern: str) -> list[tuple[int, _Course]]:
     out: list[tuple[int, _Course]] = []
     for ply, angle in enumerate(layup.plies):
         if pattern == "geodesic":
-            out += [(ply, c) for c in _radial_flange(bowl, layup, angle)]
+            # The dome first: its last course ends high up near the pole, and the move from there to the
+            # flange's rim stays clear of the mandrel (from the flange's inner end to the dome's foot, the
+            # head's fork swept through the flange).
             out += [(ply, c) for c in _geodesic_dome(bowl, layup, angle)]
+            out += [(ply, c) for c in _radial_flange(bowl, layup, angle)]
             continue
         if pattern == "meridian":
             out += [(ply, c) for c in _parallel(bowl, layup, angle, (i_flange,))]
@@ -929,6 +938,27 @@ def _bowl(bowl: Bowl, layup: Layup, pattern: str) -> list[tuple[int, _Course]]:
         else:
             out.append((ply, _spiral(dome, np.pi / 2 - w / (2 * r), w / (2 * r), -w / r, spacing)))
     return out
+
+
+def corner_band(bowl: Bowl, overtravel: float, roller_radius: float = ROLLER_RADIUS) -> tuple[float, float]:
+    """The ring about the chuck axis [m] (inner, outer radius in the mandrel's x-y) around the bowl's
+    flange-dome corner where the compaction roller cannot lay: ``Layup.corner_clearance``.
+
+    The flange meets the dome square. A roller of radius r on the flange at a distance rho from the axis
+    clears the sphere of radius R while its axis stays R + r from the sphere's centre: rho >= sqrt((R + r)^2
+    - r^2). On the dome at polar angle theta it clears the flange plane while its axis stays r above it:
+    cos(theta) >= r / (R + r). The roller also runs ``overtravel`` past each cut (and before each add),
+    along the flange's radius and the dome's meridian, so the ply's edges sit that much further out: at
+    sqrt((R + r)^2 - r^2) + overtravel on the flange and at R sin(theta_max - overtravel / R) on the dome.
+
+    Returns:
+        (inner, outer) radii [m]: the ring left out of every ply.
+    """
+    r, rho = bowl.radius, roller_radius
+    outer = float(np.sqrt((r + rho) ** 2 - rho**2) + overtravel)
+    theta = float(np.arccos(rho / (r + rho))) - overtravel / r
+    inner = float(r * np.sin(max(theta, 0.0)))
+    return inner, min(outer, bowl.outer_radius)
 
 
 def meridian_width(radius: float, layup: Layup) -> float:
@@ -1408,6 +1438,9 @@ def plan(mandrel: Mandrel, layup: Layup) -> ToolPath:
             else:
                 plies += [(ply, c) for c in _strategy_courses(mandrel, ply_layup, strategy, angle, shift)]
     elif isinstance(mandrel, Bowl):
+        if layup.corner_clearance:
+            rules = tuple(replace(r, bands=(*r.bands, corner_band(mandrel, r.overtravel))) for r in layup.rules)
+            layup = replace(layup, rules=rules)
         plies = _bowl(mandrel, layup, pattern)
     elif isinstance(mandrel, YShape):
         if pattern == "top":

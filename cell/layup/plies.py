@@ -1,6 +1,7 @@
 """Ply rules: where a ply's tows are laid and how they are cut (issue 13, item 2).
 
-A ply has an angle (in `Layup.plies`) and the rules here: a boundary polygon, the coverage rule that
+A ply has an angle (in `Layup.plies`) and the rules here: a boundary polygon with its holes (a polar
+opening among them), the coverage rule that
 decides where a tow crossing the boundary is cut, the shortest tow piece and gap the head can make, the
 course stagger from ply to ply, the roller's overtravel past a cut and the number of active tows. The
 ``[layup]`` table gives the defaults of every ply; ``[[layup.ply]]`` tables, one per ply, override them
@@ -12,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 
 from cell.errors import ConfigError
 
@@ -30,6 +32,12 @@ class PlyRules:
         stagger: Course offset from this ply to the next, as a fraction of the course width (0..1).
         overtravel: The roller runs on past a course's last cut before lifting off [m].
         active_tows: Tows fed per course (None: all of `Layup.tows`).
+        holes: Polygons (P_i, 2) [m] in the mandrel frame's x-y cut out of the ply (projected like the
+            boundary): the ply is laid around them.
+        polar_opening: Radius [m] of a circular hole about the chuck axis (the mandrel z), 0 for none: the
+            polar opening of a dome, whose cap is laid separately (by hand), not by this ply.
+        bands: Rings about the chuck axis cut out of the ply, (inner, outer) radii [m] in the mandrel's x-y
+            (the planner's corner clearance on a bowl: `cell.layup.paths.corner_band`).
     """
 
     boundary: np.ndarray | None = None
@@ -39,8 +47,24 @@ class PlyRules:
     stagger: float = 0.0
     overtravel: float = 0.005
     active_tows: int | None = None
+    holes: tuple[np.ndarray, ...] = ()
+    polar_opening: float = 0.0
+    bands: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
+        for band in self.bands:
+            if len(band) != 2 or not (np.all(np.isfinite(band)) and 0 <= band[0] < band[1]):
+                raise ConfigError(None, "bands", band, "(inner, outer) radii with 0 <= inner < outer")
+        object.__setattr__(self, "bands", tuple((float(a), float(b)) for a, b in self.bands))
+        holes = []
+        for h in self.holes:
+            b = np.asarray(h, float)
+            if b.ndim != 2 or b.shape[1] != 2 or len(b) < 3 or not np.all(np.isfinite(b)) or _signed_area(b) == 0:
+                raise ConfigError(None, "holes", h, "polygons of at least 3 finite [x, y] vertices with an area")
+            holes.append(b)
+        object.__setattr__(self, "holes", tuple(holes))
+        if not (np.isfinite(self.polar_opening) and self.polar_opening >= 0):
+            raise ConfigError(None, "polar_opening", self.polar_opening, "a finite radius >= 0")
         if self.boundary is not None:
             b = np.asarray(self.boundary, float)
             if b.ndim != 2 or b.shape[1] != 2 or len(b) < 3 or not np.all(np.isfinite(b)):
@@ -72,7 +96,48 @@ class PlyRules:
             "stagger_pct": 100 * self.stagger,
             "overtravel_mm": 1e3 * self.overtravel,
             "active_tows": self.active_tows,
+            "boundary_holes_mm": [(1e3 * h).tolist() for h in self.holes],
+            "polar_opening_radius_mm": 1e3 * self.polar_opening,
+            "bands_mm": [[1e3 * a, 1e3 * b] for a, b in self.bands],
         }
+
+    def polygon(self) -> shapely.Polygon | None:
+        """The ply's region in the mandrel's x-y: the boundary less its holes and polar opening (None: the
+        whole layup surface, no hole). Without a boundary the outer ring is a square 20 m across (the
+        whole cell)."""
+        cut = self.cutouts()
+        if self.boundary is None and cut is None:
+            return None
+        outer = shapely.box(-10.0, -10.0, 10.0, 10.0) if self.boundary is None else shapely.Polygon(self.boundary)
+        return outer if cut is None else shapely.difference(outer, cut)
+
+    def cutouts(self) -> shapely.Geometry | None:
+        """The holes and the polar opening as one shape in the mandrel's x-y (None: none)."""
+        shapes = [shapely.Polygon(h) for h in self.holes]
+        if self.polar_opening > 0:
+            shapes.append(opening(self.polar_opening))
+        shapes += [shapely.difference(opening(b), opening(a)) if a > 0 else opening(b) for a, b in self.bands]
+        return shapely.union_all(shapes) if shapes else None
+
+    def rings(self) -> shapely.Geometry | None:
+        """The edges of the ply's region in the mandrel's x-y: its boundary's and its holes' rings (None:
+        no boundary and no hole)."""
+        poly = self.polygon()
+        if poly is None:
+            return None
+        edges = shapely.boundary(poly)
+        if self.boundary is None:  # the 20 m square is no edge of the ply
+            cut = self.cutouts()
+            assert cut is not None
+            edges = shapely.boundary(cut)
+        return edges
+
+    def inside(self, xy: np.ndarray) -> np.ndarray:
+        """(N,) the points xy (N, 2) [m] lie in the ply's region (all of them without boundary and holes)."""
+        poly = self.polygon()
+        if poly is None:
+            return np.ones(len(xy), bool)
+        return shapely.contains_xy(poly, xy[:, 0], xy[:, 1])
 
     @classmethod
     def from_dict(cls, d: dict) -> PlyRules:
@@ -86,7 +151,21 @@ class PlyRules:
             stagger=d["stagger_pct"] / 100,
             overtravel=1e-3 * d["overtravel_mm"],
             active_tows=d["active_tows"],
+            holes=tuple(1e-3 * np.asarray(h, float) for h in d.get("boundary_holes_mm", [])),
+            polar_opening=1e-3 * d.get("polar_opening_radius_mm", 0.0),
+            bands=tuple((1e-3 * a, 1e-3 * b) for a, b in d.get("bands_mm", [])),
         )
+
+
+#: Vertices of the polygon that stands for the circle of a polar opening (inscribed: its radius errs by
+#: r (1 - cos(pi / N)), 5e-6 of r).
+OPENING_VERTICES = 1024
+
+
+def opening(radius: float) -> shapely.Polygon:
+    """The polar opening of ``radius`` [m] about the chuck axis as a polygon in the mandrel's x-y."""
+    t = np.linspace(0.0, 2 * np.pi, OPENING_VERTICES, endpoint=False)
+    return shapely.Polygon(np.column_stack([radius * np.cos(t), radius * np.sin(t)]))
 
 
 def _signed_area(poly: np.ndarray) -> float:
@@ -103,6 +182,8 @@ RULE_KEYS: dict[str, tuple[str, float]] = {
     "stagger_pct": ("stagger", 1e-2),
     "overtravel_mm": ("overtravel", 1e-3),
     "active_tows": ("active_tows", 1),
+    "boundary_holes_mm": ("holes", 1e-3),
+    "polar_opening_radius_mm": ("polar_opening", 1e-3),
 }
 
 
@@ -124,6 +205,16 @@ def _rules(table: dict, base: dict, file: str, where: str) -> dict:
             if not ok:
                 raise ConfigError(file, f"{where}.{key}", value, "a list of at least 3 [x, y] points [mm]")
             out[name] = scale * np.asarray(value, float)
+        elif key == "boundary_holes_mm":
+            ok = isinstance(value, list) and all(
+                isinstance(h, list)
+                and len(h) >= 3
+                and all(isinstance(p, list) and len(p) == 2 and all(_is_number(c) for c in p) for p in h)
+                for h in value
+            )
+            if not ok:
+                raise ConfigError(file, f"{where}.{key}", value, "a list of polygons, each of at least 3 [x, y] points [mm]")
+            out[name] = tuple(scale * np.asarray(h, float) for h in value)
         elif key == "active_tows":
             if not isinstance(value, int) or isinstance(value, bool):
                 raise ConfigError(file, f"{where}.{key}", value, "an integer >= 1")

@@ -307,15 +307,14 @@ def _layers(
 def _ply_surface(
     mandrel: Mandrel, path: ToolPath, idx: np.ndarray, samples: LayupSamples, rule: PlyRules
 ) -> np.ndarray:
-    """(N,) the samples of the ply's surface: inside its boundary, or on the patches its courses use."""
-    if rule.boundary is not None:
-        poly = shapely.Polygon(rule.boundary)
-        return shapely.contains_xy(poly, samples.point[:, 0], samples.point[:, 1])
-    if isinstance(mandrel, MeshMandrel):
-        return np.ones(len(samples.point), bool)
+    """(N,) the samples of the ply's surface: inside its boundary, or on the patches its courses use, and
+    outside its holes."""
+    inside = rule.inside(samples.point[:, :2])
+    if rule.boundary is not None or isinstance(mandrel, MeshMandrel):
+        return inside
     on = mandrel.query(path.points[idx], signed=False).patch
     patches = [int(k) for k in np.unique(on) if k in mandrel.layup_patches]
-    return np.isin(samples.patch, patches)
+    return inside & np.isin(samples.patch, patches)
 
 
 def _widest(
@@ -338,9 +337,9 @@ def _edge_distance(mandrel: Mandrel, points: np.ndarray, rule: PlyRules, spacing
     mandrel's x-y, along the chuck axis) and the layup surface's boundary curves."""
     curves = mandrel.boundaries(resolution=0.5 * spacing)
     d = np.asarray(cKDTree(np.concatenate(curves)).query(points, k=1)[0]) if curves else np.full(len(points), np.inf)
-    if rule.boundary is not None:
-        ring = shapely.Polygon(rule.boundary).exterior
-        d = np.minimum(d, shapely.distance(ring, shapely.points(points[:, :2])))
+    rings = rule.rings()
+    if rings is not None:
+        d = np.minimum(d, shapely.distance(rings, shapely.points(points[:, :2])))
     return d
 
 

@@ -165,8 +165,9 @@ def _fraction(
 
 
 def _boundary(mandrel: Mandrel, rule: PlyRules) -> shapely.Polygon | None:
-    """The ply boundary in the mandrel's x-y; on a plate, clipped to the plate's outline (its edge)."""
-    polygon = None if rule.boundary is None else shapely.Polygon(rule.boundary)
+    """The ply boundary less its holes in the mandrel's x-y; on a plate, clipped to the plate's outline (its
+    edge)."""
+    polygon = rule.polygon()
     if isinstance(mandrel, Plate):
         a, b = mandrel.length / 2, mandrel.width / 2
         outline = shapely.box(-a, -b, a, b)

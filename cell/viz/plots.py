@@ -307,9 +307,14 @@ def defect_maps(planned: paths.ToolPath, mandrel: Any, folder: Path, sheet: Shee
         ax = fig.add_subplot()
         sc = ax.scatter(p[order, 0], p[order, 1], c=cls[show][order], cmap=cmap, vmin=-0.5, vmax=3.5, s=4, lw=0)
         rule = rules[min(int(ply), len(rules) - 1)] if rules else None
-        if rule is not None and rule.boundary is not None:
-            b = 1e3 * np.vstack([rule.boundary, rule.boundary[:1]])
-            ax.plot(b[:, 0], b[:, 1], color="k", lw=1.0)
+        if rule is not None:
+            outline = [] if rule.boundary is None else [rule.boundary]
+            cut = rule.cutouts()
+            if cut is not None:
+                outline += [np.asarray(g.exterior.coords) for g in getattr(cut, "geoms", [cut])]
+            for ring in outline:
+                b = 1e3 * np.vstack([ring, ring[:1]])
+                ax.plot(b[:, 0], b[:, 1], color="k", lw=1.0)
         area = sheet.area[m]
         share = [100 * area[inside & (cls == k)].sum() / max(area[inside].sum(), 1e-300) for k in (0, 2)]
         ax.set_title(
