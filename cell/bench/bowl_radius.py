@@ -10,7 +10,7 @@ from cell.study import bowl_radius, scenario
 
 
 def rows(repeats: int) -> list[Row]:
-    sc = scenario.load(scenarios_path() / "bowl.toml")
+    sc = scenario.load(scenarios_path() / "bowl_paper.toml")
     times, last = [], None
     for _ in range(max(1, min(repeats, 3))):  # a search takes about a minute; three is plenty for a median
         last = bowl_radius.bowl_radius(sc)

@@ -22,7 +22,7 @@ from cell.resources import scenarios_path
 from cell.study import budget, pipeline, scenario
 
 #: The bundled scenarios measured.
-NAMES = ("bowl", "plane", "mesh", "y_shape")
+NAMES = ("bowl_paper", "plane", "mesh", "y_shape")
 
 
 def peak_mb() -> float:

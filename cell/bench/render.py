@@ -23,7 +23,7 @@ FRAMES = 40
 
 
 def rows(repeats: int) -> list[Row]:
-    sc = scenario.load(scenarios_path() / "bowl.toml")
+    sc = scenario.load(scenarios_path() / "bowl_paper.toml")
     outcome = pipeline.execute(sc)
     assert outcome.log is not None, "the bundled bowl is reachable, so it was simulated"
     rec = Recording.of(outcome.log)
@@ -63,7 +63,7 @@ def rows(repeats: int) -> list[Row]:
             extra={
                 "size": f"{WIDTH}x{HEIGHT}",
                 "preset": "overview",
-                "scenario": "bowl.toml",
+                "scenario": "bowl_paper.toml",
                 "frames": FRAMES,
                 "all_tows_fps": statistics.median(last),
                 "tow_boxes": len(overlay.tows),

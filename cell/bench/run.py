@@ -14,7 +14,7 @@ from cell.study import pipeline, scenario
 
 
 def rows(repeats: int) -> list[Row]:
-    sc = scenario.load(scenarios_path() / "bowl.toml")
+    sc = scenario.load(scenarios_path() / "bowl_paper.toml")
     _, program, cell = pipeline.plan(sc)
     factors, overheads = [], []
     for _ in range(max(1, min(repeats, 3))):
@@ -34,7 +34,7 @@ def rows(repeats: int) -> list[Row]:
             statistics.median(factors),
             "x",
             goal=20.0,
-            extra={"scenario": "bowl.toml", "sim_time_s": log.sim_time, "samples": factors},
+            extra={"scenario": "bowl_paper.toml", "sim_time_s": log.sim_time, "samples": factors},
         ),
         Row(
             "runner_overhead",

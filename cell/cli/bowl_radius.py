@@ -21,9 +21,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bowl-radius", help="largest reachable bowl radius: still, paper and optimized modes")
     p.add_argument(
         "--scenario",
-        default="bowl",
+        default="bowl_paper",
         help="bowl scenario (a file or a bundled name) giving the layup program, layout and tolerances "
-        "(default: the bundled bowl)",
+        "(default: the paper's program, the bundled bowl_paper)",
     )
     p.add_argument("--modes", nargs="+", choices=[m.value for m in Mode], default=[m.value for m in Mode])
     p.add_argument("--resolution-mm", type=float, default=1.0)
@@ -34,9 +34,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--process-scenario",
-        default="bowl_geodesic",
+        default="bowl",
         help="bowl scenario whose layup the full process rules lead to (a file or a bundled name; default: "
-        "the bundled geodesic bowl), for the second answer per mode",
+        "the bundled bowl, geodesic dome and radial flange plies), for the second answer per mode",
     )
     p.add_argument(
         "--process-tries",

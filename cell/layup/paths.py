@@ -340,6 +340,8 @@ class Layup:
             compaction roller cannot reach (`corner_band`): a square inside corner takes a radius filler or
             a hand-laid patch, not AFP courses. False lays into the corner as the paper's program does (the
             roller's cylinder against the mandrel is not checked).
+        rim_trim: Bowl: the outer strip of the flange, this wide [m], is trim allowance, left out of every
+            ply (the tows run on to the rim and are trimmed off with it after cure); 0: none.
         strategy: How the courses run (`cell.layup.strategies.STRATEGIES`): "plane_cut" (the paper's
             plane cut and offsets, and the bowl and Y patterns), "geodesic", "parallel", "fixed_angle"
             (courses over the layup surface facing within ``max_tilt`` of +z, on any mandrel; the program's
@@ -363,6 +365,7 @@ class Layup:
     work_azimuth: float = 0.0
     strategy: str = "auto"
     corner_clearance: bool = False
+    rim_trim: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.rules:
@@ -376,6 +379,8 @@ class Layup:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ConfigError(None, name, v, "a finite value > 0")
+        if not (np.isfinite(self.rim_trim) and self.rim_trim >= 0):
+            raise ConfigError(None, "rim_trim", self.rim_trim, "a finite width >= 0")
         if int(self.tows) != self.tows or self.tows < 1:
             raise ConfigError(None, "tows", self.tows, "an integer >= 1")
         if int(self.cycles) != self.cycles or self.cycles < 1:
@@ -416,6 +421,7 @@ LAYUP_KEYS: dict[str, tuple[str, float, str]] = {
     "work_azimuth_deg": ("work_azimuth", float(np.pi / 180), "number"),
     "strategy": ("strategy", 1, "string"),
     "corner_clearance": ("corner_clearance", 1, "boolean"),
+    "rim_trim_mm": ("rim_trim", 1e-3, "number"),
 }
 
 
@@ -431,6 +437,7 @@ LAYUP_BOUNDS: dict[str, tuple[float, float, str]] = {
     "max_tilt_deg": (1.0, 180.0, "an angle from the +z axis"),
     "roller_compliance_mm": (0.01, 20.0, "a roller closes at least a hundredth and at most 20 mm of gap"),
     "work_azimuth_deg": (-360.0, 360.0, "an angle of at most one turn"),
+    "rim_trim_mm": (0.0, 100.0, "a trim allowance narrower than the widest flange leaves"),
 }
 #: Most plies one scenario lays.
 MAX_PLIES = 100
@@ -911,14 +918,21 @@ def _bowl(bowl: Bowl, layup: Layup, pattern: str) -> list[tuple[int, _Course]]:
     i_flange = bowl.patch_names.index("flange")
     out: list[tuple[int, _Course]] = []
     for ply, angle in enumerate(layup.plies):
+        region = layup.rules[ply].region
+        flange_ok, dome_ok = region in ("all", "flange"), region in ("all", "dome")
         if pattern == "geodesic":
             # The dome first: its last course ends high up near the pole, and the move from there to the
             # flange's rim stays clear of the mandrel (from the flange's inner end to the dome's foot, the
             # head's fork swept through the flange).
-            out += [(ply, c) for c in _geodesic_dome(bowl, layup, angle)]
-            out += [(ply, c) for c in _radial_flange(bowl, layup, angle)]
+            ply_layup = replace(layup, plies=(angle,), rules=(layup.rules[ply],))
+            if dome_ok:
+                out += [(ply, c) for c in _geodesic_dome(bowl, ply_layup, angle)]
+            if flange_ok:
+                out += [(ply, c) for c in _radial_flange(bowl, ply_layup, angle)]
             continue
-        if pattern == "meridian":
+        if not flange_ok:
+            pass
+        elif pattern == "meridian":
             out += [(ply, c) for c in _parallel(bowl, layup, angle, (i_flange,))]
         elif pattern == "hoop":
             n = max(1, int(np.ceil(bowl.flange_width / w - 1e-9)))
@@ -927,6 +941,8 @@ def _bowl(bowl: Bowl, layup: Layup, pattern: str) -> list[tuple[int, _Course]]:
                 out.append((ply, _circle_course(flange, rho, spacing, rho)))
         else:  # helical: one flange spiral, then one dome spiral
             out.append((ply, _spiral(flange, bowl.outer_radius - w / 2, r + w / 2, -w, spacing)))
+        if not dome_ok:
+            continue
         if pattern in ("meridian", "hoop"):
             # The meridian is the dome's cut by the plane through its axis (Eq. 26 with M = z, P = x); on
             # the sphere its arc length is R theta, so the meridian points are one course width apart.
@@ -984,6 +1000,27 @@ def meridian_width(radius: float, layup: Layup) -> float:
     return float(fed.sum() * layup.tow_width)
 
 
+#: Largest odd factor of the geodesic dome's course count (`course_count`).
+MAX_ODD_FACTOR = 15
+
+
+def course_count(least: float) -> int:
+    """The number of geodesic dome courses: the smallest m 2^k >= ``least`` with m odd and at most
+    `MAX_ODD_FACTOR` (at most 1/8 more than ``least``).
+
+    Course i of rank v (`_rank`) is cut between its nearest courses of higher rank, 2^v courses away on
+    either side, when n is a multiple of 2^(v + 1). Past the largest such power, the last of the m courses of
+    the highest ranks has its neighbours at different distances (with n = 99, course 98 lies 2 courses from
+    course 96 and 1 from course 0) and laps the nearer one by most of its width before it is cut. With m
+    at most 15 those courses stand 2 pi R sin(theta) / m apart at polar angle theta: 7.6 mm only within
+    9 deg of the pole of a 50 mm dome, inside any polar opening.
+    """
+    n = max(1, int(np.ceil(least - 1e-9)))
+    while n // (n & -n) > MAX_ODD_FACTOR:  # n // (n & -n): the odd part of n
+        n += 1
+    return n
+
+
 def _rank(i: int, n: int) -> int:
     """Convergence rank of course i of n around a dome: its 2-adic valuation (course 0: the highest)."""
     if i == 0:
@@ -1012,7 +1049,7 @@ def _geodesic_dome(bowl: Bowl, layup: Layup, angle: float) -> list[_Course]:
     width = meridian_width(r, layup)
     if width <= 0:
         return []
-    n = max(1, int(np.ceil(2 * np.pi * r / width - 1e-9)))
+    n = course_count(2 * np.pi * r / width)
     ranks = [_rank(i, n) for i in range(n)]
     centre = bowl.centre
     # The seam is a concave corner (the flange meets the dome square): at the seam a tow's edges, offset
@@ -1438,8 +1475,13 @@ def plan(mandrel: Mandrel, layup: Layup) -> ToolPath:
             else:
                 plies += [(ply, c) for c in _strategy_courses(mandrel, ply_layup, strategy, angle, shift)]
     elif isinstance(mandrel, Bowl):
+        bands: list[Callable[[PlyRules], tuple[float, float]]] = []
         if layup.corner_clearance:
-            rules = tuple(replace(r, bands=(*r.bands, corner_band(mandrel, r.overtravel))) for r in layup.rules)
+            bands.append(lambda r: corner_band(mandrel, r.overtravel))
+        if layup.rim_trim > 0:  # out to twice the rim: the tows' ends past it are trimmed off too
+            bands.append(lambda r: (max(0.0, mandrel.outer_radius - layup.rim_trim), 2 * mandrel.outer_radius))
+        if bands:
+            rules = tuple(replace(r, bands=(*r.bands, *(b(r) for b in bands))) for r in layup.rules)
             layup = replace(layup, rules=rules)
         plies = _bowl(mandrel, layup, pattern)
     elif isinstance(mandrel, YShape):

@@ -36,6 +36,8 @@ class PlyRules:
             boundary): the ply is laid around them.
         polar_opening: Radius [m] of a circular hole about the chuck axis (the mandrel z), 0 for none: the
             polar opening of a dome, whose cap is laid separately (by hand), not by this ply.
+        region: The part of the mandrel the ply's courses cover: "all", or on a bowl "flange" or "dome"
+            (each region of a bowl is then a ply of its own, with its own rules).
         bands: Rings about the chuck axis cut out of the ply, (inner, outer) radii [m] in the mandrel's x-y
             (the planner's corner clearance on a bowl: `cell.layup.paths.corner_band`).
     """
@@ -50,8 +52,11 @@ class PlyRules:
     holes: tuple[np.ndarray, ...] = ()
     polar_opening: float = 0.0
     bands: tuple[tuple[float, float], ...] = ()
+    region: str = "all"
 
     def __post_init__(self) -> None:
+        if self.region not in REGIONS:
+            raise ConfigError(None, "region", self.region, f"one of {list(REGIONS)}")
         for band in self.bands:
             if len(band) != 2 or not (np.all(np.isfinite(band)) and 0 <= band[0] < band[1]):
                 raise ConfigError(None, "bands", band, "(inner, outer) radii with 0 <= inner < outer")
@@ -99,6 +104,7 @@ class PlyRules:
             "boundary_holes_mm": [(1e3 * h).tolist() for h in self.holes],
             "polar_opening_radius_mm": 1e3 * self.polar_opening,
             "bands_mm": [[1e3 * a, 1e3 * b] for a, b in self.bands],
+            "region": self.region,
         }
 
     def polygon(self) -> shapely.Polygon | None:
@@ -154,7 +160,12 @@ class PlyRules:
             holes=tuple(1e-3 * np.asarray(h, float) for h in d.get("boundary_holes_mm", [])),
             polar_opening=1e-3 * d.get("polar_opening_radius_mm", 0.0),
             bands=tuple((1e-3 * a, 1e-3 * b) for a, b in d.get("bands_mm", [])),
+            region=d.get("region", "all"),
         )
+
+
+#: The values of ``region``: the whole program, or one of a bowl's two surfaces.
+REGIONS = ("all", "flange", "dome")
 
 
 #: Vertices of the polygon that stands for the circle of a polar opening (inscribed: its radius errs by
@@ -184,6 +195,7 @@ RULE_KEYS: dict[str, tuple[str, float]] = {
     "active_tows": ("active_tows", 1),
     "boundary_holes_mm": ("holes", 1e-3),
     "polar_opening_radius_mm": ("polar_opening", 1e-3),
+    "region": ("region", 1),
 }
 
 
@@ -215,6 +227,10 @@ def _rules(table: dict, base: dict, file: str, where: str) -> dict:
             if not ok:
                 raise ConfigError(file, f"{where}.{key}", value, "a list of polygons, each of at least 3 [x, y] points [mm]")
             out[name] = tuple(scale * np.asarray(h, float) for h in value)
+        elif key == "region":
+            if value not in REGIONS:
+                raise ConfigError(file, f"{where}.{key}", value, f"one of {list(REGIONS)}")
+            out[name] = value
         elif key == "active_tows":
             if not isinstance(value, int) or isinstance(value, bool):
                 raise ConfigError(file, f"{where}.{key}", value, "an integer >= 1")

@@ -17,7 +17,7 @@ pytestmark = pytest.mark.slow
 
 @pytest.fixture(scope="module")
 def base() -> scenario.Scenario:
-    return scenario.load(scenarios_path() / "bowl.toml")
+    return scenario.load(scenarios_path() / "bowl_paper.toml")
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +77,7 @@ def test_reach_depends_on_the_layout_as_the_arm_folds_and_stretches(base):
 def test_the_process_answer_passes_every_check_and_the_next_radius_does_not(base):
     """The process rules' R_max for one mode at few radii: its verdict passes every machine and process
     check, and R_max + 1 mm fails one; with no radius passing, the largest tried names what fails."""
-    process = scenario.load(scenarios_path() / "bowl_geodesic.toml")
+    process = scenario.load(scenarios_path() / "bowl.toml")
     still = bowl_radius.search(base, Mode.STILL)
     found = bowl_radius.process_search(process, Mode.STILL, still.radius, tries=1)
     assert found.pattern == "geodesic"

@@ -55,7 +55,7 @@ def _peak_per_second(cell, program: Program, settings) -> float:
 
 
 def test_ten_minutes_use_at_most_twice_the_memory_per_second_of_thirty_seconds():
-    sc = dataclasses.replace(scenario.load(SCENARIOS / "bowl.toml"), timestep=5e-3)
+    sc = dataclasses.replace(scenario.load(SCENARIOS / "bowl_paper.toml"), timestep=5e-3)
     _, program, cell = pipeline.plan(sc)
     short = _peak_per_second(cell, _hold(program, 30.0), sc.simulation)
     long = _peak_per_second(cell, _hold(program, 600.0), sc.simulation)

@@ -32,7 +32,7 @@ def cli(*args: str) -> subprocess.CompletedProcess:
 @pytest.fixture(scope="module")
 def bowl_run(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("bowl") / "run"
-    assert main(["run", str(scenarios_path() / "bowl.toml"), "--out", str(out)]) == 1  # the process checks fail
+    assert main(["run", str(scenarios_path() / "bowl_paper.toml"), "--out", str(out)]) == 1  # the process checks fail
     return out
 
 
@@ -41,7 +41,10 @@ def bowl_run(tmp_path_factory) -> Path:
 PROCESS_FAILURES = {
     # The paper's program: dome circles steer at centimetres, the rigid roller stands 6.1 mm off the dome,
     # the top circle's band laps over itself at the pole, and the flange's outermost tow is cut at the rim.
-    "bowl": {"coverage", "max_overlap", "steering", "roller_conformity"},
+    "bowl_paper": {"coverage", "max_overlap", "steering", "roller_conformity"},
+    # The bowl as an AFP engineer lays it (geodesic dome ply to a polar opening, radial flange ply, the
+    # corner and the cap left to hand-laid patches): valid, with its one explicit relaxation (coverage).
+    "bowl": set(),
     "plane": set(),
     "mesh": {"coverage", "max_gap", "max_overlap"},
     # The "top" pattern lays one band along the top of each branch: most of the surface stays bare.
@@ -68,11 +71,11 @@ def assert_goals(summary: dict) -> None:
 def test_bowl_meets_the_goals(bowl_run):
     summary = json.loads((bowl_run / "summary.json").read_text())
     assert_goals(summary)
-    assert_process(summary, "bowl")
+    assert_process(summary, "bowl_paper")
     assert summary["mode"] == "still"
     log = np.load(bowl_run / "log.npz")
     # The recorded roller errors are those of the simulated mechanism: recompute them from the sensors.
-    sc = scenario.load(scenarios_path() / "bowl.toml")
+    sc = scenario.load(scenarios_path() / "bowl_paper.toml")
     rel = se3.from_pos_quat(log["rel_pos"], log["rel_quat"])
     geo = checks.geometric(sc.mandrel, rel, log["target_rel"])
     lay = log["layup"]
@@ -84,7 +87,7 @@ def test_bowl_meets_the_goals(bowl_run):
     assert np.abs(log["q_actual"] - log["q_target"]).max() < np.deg2rad(1.0)
 
 
-@pytest.mark.parametrize("name", ["plane", "mesh", "y_shape"])
+@pytest.mark.parametrize("name", ["bowl", "plane", "mesh", "y_shape"])
 def test_other_bundled_scenarios_meet_the_goals(name, tmp_path):
     out = tmp_path / name
     assert main(["run", str(scenarios_path() / f"{name}.toml"), "--out", str(out)]) == (
@@ -100,14 +103,14 @@ def test_other_bundled_scenarios_meet_the_goals(name, tmp_path):
 
 def test_same_scenario_twice_gives_identical_logs(bowl_run, tmp_path):
     out = tmp_path / "again"
-    assert main(["run", str(scenarios_path() / "bowl.toml"), "--out", str(out)]) == 1
+    assert main(["run", str(scenarios_path() / "bowl_paper.toml"), "--out", str(out)]) == 1
     assert (bowl_run / "log.npz").read_bytes() == (out / "log.npz").read_bytes()
     assert (bowl_run / "path.npz").read_bytes() == (out / "path.npz").read_bytes()
 
 
 @pytest.mark.parametrize("mode", ["paper", "optimized"])
 def test_moving_platform_keeps_the_relative_pose(mode):
-    sc = scenario.load(scenarios_path() / "bowl.toml", mode=mode)
+    sc = scenario.load(scenarios_path() / "bowl_paper.toml", mode=mode)
     outcome = pipeline.execute(sc)
     s = outcome.summary.as_dict()
     assert_goals(s)
@@ -120,7 +123,7 @@ def test_moving_platform_keeps_the_relative_pose(mode):
 
 
 def test_unreachable_bowl_exits_1_and_lists_the_waypoints(tmp_path):
-    text = (scenarios_path() / "bowl.toml").read_text().replace("radius_mm = 50", "radius_mm = 200")
+    text = (scenarios_path() / "bowl_paper.toml").read_text().replace("radius_mm = 50", "radius_mm = 200")
     bad = tmp_path / "big_bowl.toml"
     bad.write_text(text)
     out = tmp_path / "out"
@@ -133,7 +136,7 @@ def test_unreachable_bowl_exits_1_and_lists_the_waypoints(tmp_path):
 
 
 def test_physics_fault_stops_the_run():
-    sc = scenario.load(scenarios_path() / "bowl.toml")
+    sc = scenario.load(scenarios_path() / "bowl_paper.toml")
     _, program, cell = pipeline.plan(sc)
     # A residual bound no closed chain can meet: the runner must stop with a diagnosis, not log on.
     with pytest.raises(PhysicsError, match="closed chain drifting open"):
@@ -143,7 +146,7 @@ def test_physics_fault_stops_the_run():
 def test_unstable_time_step_is_a_physics_fault_with_no_output(tmp_path):
     # At 5 ms the stiff connects open by ~0.06 mm: over a 0.02 mm fault bound, the run must stop.
     text = (
-        scenarios_path() / "bowl.toml"
+        scenarios_path() / "bowl_paper.toml"
     ).read_text() + "\n[simulation]\ntimestep_ms = 5\nfault_chain_residual_mm = 0.02\n"
     bad = tmp_path / "coarse.toml"
     bad.write_text(text)
@@ -166,7 +169,7 @@ def test_the_y_shape_scenario_is_mechanically_valid() -> None:
 
 def test_bad_input_is_one_line_and_exit_2_from_the_console_command(tmp_path):
     bad = tmp_path / "bad.toml"
-    bad.write_text((scenarios_path() / "bowl.toml").read_text().replace("radius_mm = 50", "radius_mm = -5", 1))
+    bad.write_text((scenarios_path() / "bowl_paper.toml").read_text().replace("radius_mm = 50", "radius_mm = -5", 1))
     proc = cli("run", str(bad), "--out", str(tmp_path / "out"))
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
     assert str(bad) in proc.stderr and "mandrel.radius_mm" in proc.stderr

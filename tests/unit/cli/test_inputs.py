@@ -62,7 +62,7 @@ def test_a_binary_poses_file_is_refused(capsys, tmp_path):
     ],
 )
 def test_plan_validates_the_whole_scenario(capsys, tmp_path, old, new, key):
-    text = (SCENARIOS / "bowl.toml").read_text()
+    text = (SCENARIOS / "bowl_paper.toml").read_text()
     assert old in text
     bad = tmp_path / "bad.toml"
     bad.write_text(text.replace(old, new, 1))
@@ -73,7 +73,7 @@ def test_plan_validates_the_whole_scenario(capsys, tmp_path, old, new, key):
 
 def test_plan_checks_its_options_before_planning(capsys, tmp_path):
     _one_line_exit_2(
-        capsys, ["plan", str(SCENARIOS / "bowl.toml"), "--out", str(tmp_path / "o"), "--sample-spacing-mm", "nan"]
+        capsys, ["plan", str(SCENARIOS / "bowl_paper.toml"), "--out", str(tmp_path / "o"), "--sample-spacing-mm", "nan"]
     )
     assert not any(tmp_path.iterdir())
 

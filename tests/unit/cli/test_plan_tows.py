@@ -42,7 +42,7 @@ def test_quality_json_carries_the_tow_quality_of_cell_run(tmp_path: Path, capsys
 def test_a_layup_with_every_tow_dropped_is_refused_like_cell_run(tmp_path: Path, capsys) -> None:
     # The paper's bowl program with the tow planner free to drop what breaks a limit: its flange hoops
     # (radii 65 to 90 mm) and dome circles all steer far tighter than 1350 mm, so no tow is left.
-    text = (scenarios_path() / "bowl.toml").read_text().replace("drop_tows = false", "drop_tows = true")
+    text = (scenarios_path() / "bowl_paper.toml").read_text().replace("drop_tows = false", "drop_tows = true")
     file = tmp_path / "dropped.toml"
     file.write_text(text)
     out = tmp_path / "out"

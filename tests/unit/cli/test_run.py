@@ -24,7 +24,7 @@ BAD_SCENARIOS = {
 @pytest.mark.parametrize("case", sorted(BAD_SCENARIOS))
 def test_bad_scenario_is_one_line_exit_2_and_writes_nothing(case, tmp_path, cli):
     old, new, key = BAD_SCENARIOS[case]
-    text = (scenarios_path() / "bowl.toml").read_text()
+    text = (scenarios_path() / "bowl_paper.toml").read_text()
     assert old in text
     bad = tmp_path / "bad.toml"
     bad.write_text(text.replace(old, new, 1))
@@ -56,7 +56,7 @@ def test_scenario_without_a_mandrel_is_exit_2(tmp_path, cli):
 
 @pytest.mark.parametrize("name", ["/tmp/evil", "../../x", "a/b", ".hidden", "x" * 65, "a..b"])
 def test_scenario_name_cannot_steer_the_results_folder(name, tmp_path, cli, monkeypatch):
-    text = (scenarios_path() / "bowl.toml").read_text().replace('name = "bowl"', f'name = "{name}"')
+    text = (scenarios_path() / "bowl_paper.toml").read_text().replace('name = "bowl_paper"', f'name = "{name}"')
     assert f'name = "{name}"' in text
     bad = tmp_path / "named.toml"
     bad.write_text(text)
@@ -70,15 +70,15 @@ def test_run_refuses_a_folder_it_did_not_write_before_simulating(tmp_path, cli):
     docs = tmp_path / "mydocs"
     docs.mkdir()
     (docs / "thesis.txt").write_text("years")
-    proc = cli("run", str(scenarios_path() / "bowl.toml"), "--out", str(docs))
+    proc = cli("run", str(scenarios_path() / "bowl_paper.toml"), "--out", str(docs))
     assert proc.returncode == 2 and "did not write" in proc.stderr and proc.stderr.count("\n") == 1
     assert [p.name for p in docs.iterdir()] == ["thesis.txt"]
 
 
 def test_run_refuses_the_folder_holding_its_scenario(tmp_path, cli):
     (tmp_path / "s").mkdir()
-    sc = tmp_path / "s" / "bowl.toml"
-    sc.write_text((scenarios_path() / "bowl.toml").read_text())
+    sc = tmp_path / "s" / "bowl_paper.toml"
+    sc.write_text((scenarios_path() / "bowl_paper.toml").read_text())
     write_manifest(tmp_path / "s", "cell run")  # a results folder, rerun from its own scenario copy
     proc = cli("run", str(sc), "--out", str(tmp_path / "s"))
     assert proc.returncode == 2 and "input file" in proc.stderr and proc.stderr.count("\n") == 1

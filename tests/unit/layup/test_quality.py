@@ -66,7 +66,7 @@ def test_roller_edge_gap_on_a_sphere_is_the_analytic_one() -> None:
 def test_bowl_gaps_are_only_between_neighbours() -> None:
     # The bundled bowl used to report a 22.4 mm gap with no gap area: the neighbour search paired the flange
     # hoop with the dome top. A gap of width g holds a disk of diameter g, so pi g^2 / 4 <= its area.
-    sc = scenario.load(scenarios_path() / "bowl.toml")
+    sc = scenario.load(scenarios_path() / "bowl_paper.toml")
     layup = replace(sc.layup, tows=8, tow_width=TOW, pattern="hoop", drop_tows=False)  # the layup of issue 13
     path, report = tows.plan_tows(sc.mandrel, layup)
     spacing = TOW / 2

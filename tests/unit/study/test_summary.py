@@ -44,7 +44,7 @@ UNSIMULATED = HEAD + ["collisions", "warnings", "wall_time_s", *TAIL]
 
 @pytest.fixture(scope="module")
 def planned() -> tuple[scenario.Scenario, paths.ToolPath]:
-    sc = scenario.load(bundled("bowl"))
+    sc = scenario.load(bundled("bowl_paper"))
     return sc, paths.plan(sc.mandrel, sc.layup)
 
 
