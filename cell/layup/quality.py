@@ -307,13 +307,16 @@ def _layers(
 def _ply_surface(
     mandrel: Mandrel, path: ToolPath, idx: np.ndarray, samples: LayupSamples, rule: PlyRules
 ) -> np.ndarray:
-    """(N,) the samples of the ply's surface: inside its boundary, or on the patches its courses use, and
-    outside its holes."""
+    """(N,) the samples of the ply's surface: inside its boundary, or on its region's patch, or on the patches
+    its courses use (all the layup patches when it has none: a ply whose every course was dropped is all
+    gap), and outside its holes."""
     inside = rule.inside(samples.point[:, :2])
     if rule.boundary is not None or isinstance(mandrel, MeshMandrel):
         return inside
-    on = mandrel.query(path.points[idx], signed=False).patch
-    patches = [int(k) for k in np.unique(on) if k in mandrel.layup_patches]
+    if rule.region != "all" and rule.region in mandrel.patch_names:
+        return inside & (samples.patch == mandrel.patch_names.index(rule.region))
+    on = mandrel.query(path.points[idx], signed=False).patch if len(idx) else np.zeros(0, int)
+    patches = [int(k) for k in np.unique(on) if k in mandrel.layup_patches] or list(mandrel.layup_patches)
     return inside & np.isin(samples.patch, patches)
 
 
@@ -364,6 +367,11 @@ def _thin(samples: LayupSamples, spacing: float) -> LayupSamples:
     return LayupSamples(samples.point[first], samples.normal[first], area, samples.patch[first])
 
 
+def _plies(path: ToolPath) -> np.ndarray:
+    """Every ply of the program, those with no course laid too (they are judged, as all gap)."""
+    return np.union1d(np.unique(path.ply), np.arange(len(path.ply_angles)))
+
+
 def sheet(mandrel: Mandrel, path: ToolPath, lines: np.ndarray, spacing: float | None = None) -> Sheet:
     """The surface maps of every ply (`Sheet`).
 
@@ -380,7 +388,7 @@ def sheet(mandrel: Mandrel, path: ToolPath, lines: np.ndarray, spacing: float | 
         samples = _thin(samples, spacing)
     rules = path.rules or (PlyRules(),) * max(1, len(path.ply_angles))
     out: dict[str, list[np.ndarray]] = {k: [] for k in ("samples", "ply", "area", "inside", "layers", "strict")}
-    for ply in np.unique(path.ply):
+    for ply in _plies(path):
         idx = np.flatnonzero(path.ply == ply)
         rule = rules[min(int(ply), len(rules) - 1)]
         inside = _ply_surface(mandrel, path, idx, samples, rule)
@@ -421,7 +429,7 @@ def tow_quality(
     sh = sheet(mandrel, path, lines, spacing)
     rules = path.rules or (PlyRules(),) * max(1, len(path.ply_angles))
     plies = []
-    for ply in np.unique(path.ply):
+    for ply in _plies(path):
         m = sh.ply == ply
         pts, area = sh.samples[m], sh.area[m]
         inside, layers, strict = sh.inside[m], sh.layers[m], sh.strict[m]
@@ -533,6 +541,8 @@ def _off_edge_area(mandrel: Mandrel, path: ToolPath, lines: towlines.PathLines, 
         return float(np.cumsum(past)[-1]) if len(past) else 0.0  # summed in order, as one by one
     w = path.tow_width
     idx = np.flatnonzero(path.ply == ply)
+    if len(idx) == 0:
+        return 0.0
     o = tows.offsets(path.tows, w, rule.active_tows)
     reach = lines.rows(idx, slice(0, None, 2)).reach()  # the edges' columns
     lo = np.clip(-reach[:, [0]], o - 0.5 * w, o + 0.5 * w)

@@ -87,12 +87,24 @@ def with_radius(
     sc: scenario.Scenario, radius: float, mode: Mode | None = None, layout: Layout | None = None
 ) -> scenario.Scenario:
     """The scenario with a bowl of `radius` [m] (same flange width and thickness), and optionally another
-    mode or layout."""
+    mode or layout.
+
+    A ply's polar opening scales with the radius: the cap it leaves to a hand-laid patch keeps its polar
+    angle (the same part, scaled). Everything else of the layup is kept; the corner clearance follows the
+    new radius by itself (`cell.layup.paths.corner_band`)."""
     m = _bowl(sc)
     bowl = Bowl(radius=radius, flange_width=m.flange_width, thickness=m.thickness)
     decomposition = sc.decomposition if mode is None else dataclasses.replace(sc.decomposition, mode=mode)
+    scale = radius / m.radius
+    rules = tuple(dataclasses.replace(r, polar_opening=r.polar_opening * scale) for r in sc.layup.rules)
+    layup = sc.layup if all(r.polar_opening == 0 for r in rules) else dataclasses.replace(sc.layup, rules=rules)
     return dataclasses.replace(
-        sc, mandrel=bowl, decomposition=decomposition, layout=layout or sc.layout, name=f"{sc.name}_R{radius * 1e3:g}mm"
+        sc,
+        mandrel=bowl,
+        layup=layup,
+        decomposition=decomposition,
+        layout=layout or sc.layout,
+        name=f"{sc.name}_R{radius * 1e3:g}mm",
     )
 
 

@@ -105,10 +105,8 @@ def test_named_run_scenarios_and_scene_work_from_an_empty_folder(
     bundled = sorted(p.stem for p in (CHECKOUT / "scenarios").glob("*.toml"))
     assert [line.split()[0] for line in listed.stdout.splitlines()] == bundled
 
-    # The plate is the bundled layup that passes every machine and process check, so its run exits 0. No
-    # bundled bowl does yet (scenarios/README.md, "What the bundled scenarios fail"): the paper's program is
-    # mechanically valid but fails the process checks, the geodesic one fails reach near the pole, coverage
-    # on the flange and the overlap at the pole. When one passes, this should run `cell run bowl`.
+    # The plate passes every machine and process check, so its run exits 0, and it is the quick one that the
+    # commands below work on; `cell run bowl` (valid too) is one of them (COMMANDS["run"]).
     run = _run([cell, "run", "plane", "--out", "R"], work, env)
     assert run.returncode == 0, run.stderr
     summary = json.loads((work / "R" / "summary.json").read_text())
@@ -127,7 +125,7 @@ def test_named_run_scenarios_and_scene_work_from_an_empty_folder(
 #: One cheap invocation of each command the README's "Commands" table lists, run from the wheel in a folder
 #: where `cell run plane --out R` has run. Each is (arguments, expected exit code, a file it must write).
 COMMANDS: dict[str, list[tuple[list[str], int, str | None]]] = {
-    "run": [(["run", "bowl", "--out", "B"], 1, "B/summary.json")],
+    "run": [(["run", "bowl", "--out", "B"], 0, "B/summary.json"), (["run", "bowl_paper", "--out", "BP"], 1, "BP/summary.json")],
     "scenarios": [(["scenarios"], 0, None)],
     "scene": [(["scene", "--out", "bare.xml"], 0, "bare.xml")],
     "render": [(["render", "R", "--width-px", "160", "--height-px", "120", "--speedup", "50"], 0, "R/video.mp4")],

@@ -9,6 +9,7 @@ from cell.errors import ConfigError
 from cell.layup import paths, tows
 from cell.layup.paths import Layup, layup_from_table
 from cell.layup.plies import OPENING_VERTICES, PlyRules
+from cell.layup.quality import process_checks, tow_quality
 from cell.mandrels import Bowl, Plate
 from cell.robots.afp_head import ROLLER_RADIUS
 
@@ -122,3 +123,17 @@ def test_rules_round_trip_through_their_dict() -> None:
     back = PlyRules.from_dict(rules.as_dict())
     np.testing.assert_array_equal(back.holes[0], HOLE)
     assert (back.polar_opening, back.bands, back.region) == (0.02, ((0.05, 0.07),), "dome")
+
+
+def test_a_ply_whose_every_piece_is_too_short_is_judged_all_gap() -> None:
+    square = np.array([[-0.005, -0.005], [0.005, -0.005], [0.005, 0.005], [-0.005, 0.005]])
+    rules = (PlyRules(), PlyRules(boundary=square, min_cut_length=0.02))  # 10 mm pieces: none is laid
+    path, report = tows.plan_tows(PLATE, Layup(tow_width=TOW, tows=T, plies=(0.0, 0.0), rules=rules))
+    assert set(path.ply) == {0} and report.short_pieces
+    tq = tow_quality(PLATE, path, report)
+    (empty,) = [q for q in tq.plies if q.ply == 1]
+    # The 10 mm square, as its samples (every quarter tow width, 1.6 mm) count it.
+    assert empty.coverage == 0.0 and empty.area == pytest.approx(1e-4, rel=0.15)
+    assert tq.coverage == 0.0
+    (coverage,) = [c for c in process_checks(tq, path.rules, min_coverage=0.99) if c.name == "coverage"]
+    assert not coverage.ok
