@@ -225,7 +225,9 @@ def _rules(table: dict, base: dict, file: str, where: str) -> dict:
                 for h in value
             )
             if not ok:
-                raise ConfigError(file, f"{where}.{key}", value, "a list of polygons, each of at least 3 [x, y] points [mm]")
+                raise ConfigError(
+                    file, f"{where}.{key}", value, "a list of polygons, each of at least 3 [x, y] points [mm]"
+                )
             out[name] = tuple(scale * np.asarray(h, float) for h in value)
         elif key == "region":
             if value not in REGIONS:

@@ -225,7 +225,9 @@ def load(path: str | Path) -> Study:
 
     t = top.sub("base")
     experiment = Experiment(t.choice("experiment", [e.value for e in Experiment], "run"))
-    scenario_file = _scenario_file(t.string("scenario", "bowl_paper" if experiment is Experiment.BOWL_RADIUS else None), path)
+    scenario_file = _scenario_file(
+        t.string("scenario", "bowl_paper" if experiment is Experiment.BOWL_RADIUS else None), path
+    )
     mode_names = t.data.get("modes", [m.value for m in Mode])
     t.has("modes")
     if (

@@ -125,7 +125,10 @@ def test_named_run_scenarios_and_scene_work_from_an_empty_folder(
 #: One cheap invocation of each command the README's "Commands" table lists, run from the wheel in a folder
 #: where `cell run plane --out R` has run. Each is (arguments, expected exit code, a file it must write).
 COMMANDS: dict[str, list[tuple[list[str], int, str | None]]] = {
-    "run": [(["run", "bowl", "--out", "B"], 0, "B/summary.json"), (["run", "bowl_paper", "--out", "BP"], 1, "BP/summary.json")],
+    "run": [
+        (["run", "bowl", "--out", "B"], 0, "B/summary.json"),
+        (["run", "bowl_paper", "--out", "BP"], 1, "BP/summary.json"),
+    ],
     "scenarios": [(["scenarios"], 0, None)],
     "scene": [(["scene", "--out", "bare.xml"], 0, "bare.xml")],
     "render": [(["render", "R", "--width-px", "160", "--height-px", "120", "--speedup", "50"], 0, "R/video.mp4")],
@@ -174,11 +177,13 @@ def test_every_readme_command_works_from_the_wheel(
             assert "Traceback" not in proc.stderr, (name, proc.stderr[-2000:])
             if written is not None:
                 assert (plate_run / written).is_file(), (name, written)
-    # The paper's bowl: the wheel finds it and lays it (every machine check passes); its latitude circles
-    # fail the process checks only, which is why its run exits 1 (scenarios/README.md).
+    # The bundled bowl passes every check; the paper's program on it is laid (every machine check passes),
+    # but its latitude circles fail the process checks, which is why its run exits 1 (scenarios/README.md).
     bowl = json.loads((plate_run / "B" / "summary.json").read_text())
-    assert bowl["mechanical_valid"] is True and bowl["valid"] is False
-    assert bowl["failed_checks"] and all(c["check"] in bowl["checks"] for c in bowl["failed_checks"])
+    assert bowl["valid"] is True and bowl["failed_checks"] == []
+    paper = json.loads((plate_run / "BP" / "summary.json").read_text())
+    assert paper["mechanical_valid"] is True and paper["valid"] is False
+    assert paper["failed_checks"] and all(c["check"] in paper["checks"] for c in paper["failed_checks"])
 
 
 def test_cell_view_serves_the_run_from_the_wheel(installed: tuple[Path, Path, dict[str, str]], plate_run: Path) -> None:

@@ -22,14 +22,15 @@ def program() -> paths.ToolPath:
 
 
 def _dome_courses(path: paths.ToolPath) -> list[np.ndarray]:
-    """The dome's courses (after the flange's radial ones, which lie in the flange's plane)."""
+    """The dome's courses (laid before the flange's radial ones, which lie in the flange's plane)."""
     return [s for s in path.courses() if path.points[s, 2].max() > BOWL.thickness + 1e-6]
 
 
 def test_meridian_centrelines_are_great_circles_so_geodesics(program):
     r = BOWL.radius
     domes = _dome_courses(program)
-    assert len(domes) == int(np.ceil(2 * np.pi * r / 3.175e-3))  # one 1/8 in tow per course abut at the seam
+    # One 1/8 in tow per course abut at the seam: at least 2 pi R / w of them, rounded up to m 2^k, m odd <= 15.
+    assert len(domes) == paths.course_count(2 * np.pi * r / 3.175e-3) == 13 * 2**3
     for sel in domes:
         p = program.points[sel] - BOWL.centre
         assert np.allclose(np.linalg.norm(p, axis=1), r, atol=1e-12)
