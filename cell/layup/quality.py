@@ -346,9 +346,11 @@ def _edge_distance(mandrel: Mandrel, points: np.ndarray, rule: PlyRules, spacing
     return d
 
 
-def _where(path: ToolPath, lines: np.ndarray, point: np.ndarray) -> Where:
-    """The program place (course, tow, arc) nearest a surface point."""
+def _where(path: ToolPath, lines: np.ndarray, point: np.ndarray) -> Where | None:
+    """The program place (course, tow, arc) nearest a surface point (None: the program lays nothing)."""
     flat = lines.reshape(-1, 3)
+    if len(flat) == 0:
+        return None
     i = int(np.argmin(np.linalg.norm(flat - point, axis=1)))
     p, k = divmod(i, path.tows)
     return Where(int(path.course[p]), int(k), float(path.arc_length[p]))

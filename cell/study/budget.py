@@ -18,7 +18,7 @@ import numpy as np
 
 from cell.errors import ConfigError
 from cell.layup.paths import Layup
-from cell.mandrels import Mandrel, MeshMandrel, YShape
+from cell.mandrels import Bowl, Mandrel, MeshMandrel, YShape
 
 #: Memory of an interpreter with cell, MuJoCo (and its GL libraries) and trimesh imported [MB].
 BASE_MB = 230.0
@@ -122,6 +122,12 @@ def estimate(
     length = 2.0 * area / w * plies  # factor 2: hoops and meridians crowd where the dome narrows
     points = int(math.ceil(length / s))
     courses = plies * max(1, int(math.ceil(math.sqrt(area) / w)) * 2)
+    if isinstance(mandrel, Bowl) and layup.pattern == "geodesic":
+        # Converging courses: the dome's, at least one tow wide, 2 pi R / tow width rounded up by at most
+        # 1/8 (`cell.layup.paths.course_count`); the flange's, 2^L <= 2 R_o / R times 2 pi R / w + 1.
+        r, r_o = mandrel.radius, mandrel.outer_radius
+        per_ply = 9 / 8 * 2 * math.pi * r / layup.tow_width + 2 + 2 * r_o / r * (2 * math.pi * r / w + 1)
+        courses = max(courses, plies * int(math.ceil(per_ply)))
     if isinstance(mandrel, MeshMandrel):  # the subdivision's own count: slivers get many more
         samples = max(mandrel.layup_sample_count(sample_spacing or w / 20), 1)
     else:

@@ -54,7 +54,7 @@ def test_a_binary_poses_file_is_refused(capsys, tmp_path):
     ("old", "new", "key"),
     [
         ("[motion]", "[motoin]", "motoin"),
-        ('name = "bowl"', 'name = "bowl"\ncolour = "red"', "colour"),
+        ('name = "bowl_paper"', 'name = "bowl_paper"\ncolour = "red"', "colour"),
         ("speed_mm_s = 100", 'speed_mm_s = "fast"', "motion.speed_mm_s"),
         ('mode = "still"', 'mode = "still"\n[simulation]\ntimestep_ms = 9', "simulation.timestep_ms"),
         ("point_spacing_mm = 5", "point_spacing_mm = 1e-6", "layup.point_spacing_mm"),
