@@ -27,7 +27,7 @@ SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 
 pytestmark = pytest.mark.slow
 
-BUNDLED = ("bowl", "plane", "mesh", "y_shape")
+BUNDLED = ("bowl_paper", "plane", "mesh", "y_shape")
 #: Longest a fuzzed `cell plan` may take [s]: the budget refuses work that would take longer.
 PLAN_SECONDS = 60.0
 

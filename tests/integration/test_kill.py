@@ -69,7 +69,7 @@ def _kill_at(proc: subprocess.Popen, out: Path, moment: float | str, sig: int) -
     proc.wait(timeout=300)
 
 
-@pytest.mark.parametrize(("command", "old", "new"), [("plan", "bowl", "plane"), ("run", "plane", "bowl")])
+@pytest.mark.parametrize(("command", "old", "new"), [("plan", "bowl_paper", "plane"), ("run", "plane", "bowl_paper")])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
 def test_a_killed_command_keeps_the_previous_result(tmp_path, command, old, new, sig):
     out = tmp_path / "res"
