@@ -924,7 +924,9 @@ def _bowl(bowl: Bowl, layup: Layup, pattern: str) -> list[tuple[int, _Course]]:
             # The dome first: its last course ends high up near the pole, and the move from there to the
             # flange's rim stays clear of the mandrel (from the flange's inner end to the dome's foot, the
             # head's fork swept through the flange).
-            ply_layup = replace(layup, plies=(angle,), rules=(layup.rules[ply],))
+            rule = layup.rules[ply]
+            azimuth = layup.work_azimuth if rule.work_azimuth is None else rule.work_azimuth
+            ply_layup = replace(layup, plies=(angle,), rules=(rule,), work_azimuth=azimuth)
             if dome_ok:
                 out += [(ply, c) for c in _geodesic_dome(bowl, ply_layup, angle)]
             if flange_ok:

@@ -38,6 +38,9 @@ class PlyRules:
             polar opening of a dome, whose cap is laid separately (by hand), not by this ply.
         region: The part of the mandrel the ply's courses cover: "all", or on a bowl "flange" or "dome"
             (each region of a bowl is then a ply of its own, with its own rules).
+        work_azimuth: Stage azimuth [rad] at which this ply's "geodesic" courses are laid (None: the
+            layup's ``work_azimuth``): a bowl's dome and flange plies may each be laid where the arm works
+            best on them.
         bands: Rings about the chuck axis cut out of the ply, (inner, outer) radii [m] in the mandrel's x-y
             (the planner's corner clearance on a bowl: `cell.layup.paths.corner_band`).
     """
@@ -53,8 +56,11 @@ class PlyRules:
     polar_opening: float = 0.0
     bands: tuple[tuple[float, float], ...] = ()
     region: str = "all"
+    work_azimuth: float | None = None
 
     def __post_init__(self) -> None:
+        if self.work_azimuth is not None and not np.isfinite(self.work_azimuth):
+            raise ConfigError(None, "work_azimuth", self.work_azimuth, "a finite angle [rad]")
         if self.region not in REGIONS:
             raise ConfigError(None, "region", self.region, f"one of {list(REGIONS)}")
         for band in self.bands:
@@ -105,6 +111,7 @@ class PlyRules:
             "polar_opening_radius_mm": 1e3 * self.polar_opening,
             "bands_mm": [[1e3 * a, 1e3 * b] for a, b in self.bands],
             "region": self.region,
+            "work_azimuth_deg": None if self.work_azimuth is None else float(np.degrees(self.work_azimuth)),
         }
 
     def polygon(self) -> shapely.Polygon | None:
@@ -161,8 +168,13 @@ class PlyRules:
             polar_opening=1e-3 * d.get("polar_opening_radius_mm", 0.0),
             bands=tuple((1e-3 * a, 1e-3 * b) for a, b in d.get("bands_mm", [])),
             region=d.get("region", "all"),
+            work_azimuth=None if d.get("work_azimuth_deg") is None else float(np.radians(d["work_azimuth_deg"])),
         )
 
+
+#: Keys of ``[[layup.ply]]`` only: the ply angle and the ply's own work azimuth (``[layup]
+#: work_azimuth_deg`` is the layup's).
+PLY_ONLY = ("angle_deg", "work_azimuth_deg")
 
 #: The values of ``region``: the whole program, or one of a bowl's two surfaces.
 REGIONS = ("all", "flange", "dome")
@@ -281,12 +293,18 @@ def rules_from_table(table: dict, file: str) -> tuple[dict, tuple[float, ...] | 
     for i, p in enumerate(plies):
         where = f"layup.ply[{i}]"
         for key in p:
-            if key != "angle_deg" and key not in RULE_KEYS:
-                raise ConfigError(file, f"{where}.{key}", p[key], f"one of {sorted(['angle_deg', *RULE_KEYS])}")
+            if key not in PLY_ONLY and key not in RULE_KEYS:
+                raise ConfigError(file, f"{where}.{key}", p[key], f"one of {sorted([*PLY_ONLY, *RULE_KEYS])}")
         if not _is_number(p.get("angle_deg")):
             raise ConfigError(file, f"{where}.angle_deg", p.get("angle_deg"), "a number [deg]")
+        azimuth = p.get("work_azimuth_deg")
+        if azimuth is not None and not (_is_number(azimuth) and -360 <= azimuth <= 360):
+            raise ConfigError(file, f"{where}.work_azimuth_deg", azimuth, "a number in [-360, 360] [deg]")
         angles.append(float(np.radians(p["angle_deg"])))
-        rules.append(PlyRules(**_rules({k: v for k, v in p.items() if k != "angle_deg"}, base, file, where)))
+        kwargs = _rules({k: v for k, v in p.items() if k not in PLY_ONLY}, base, file, where)
+        if azimuth is not None:
+            kwargs["work_azimuth"] = float(np.radians(azimuth))
+        rules.append(PlyRules(**kwargs))
     return rest, tuple(angles), tuple(rules)
 
 
