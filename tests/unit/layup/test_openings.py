@@ -137,3 +137,21 @@ def test_a_ply_whose_every_piece_is_too_short_is_judged_all_gap() -> None:
     assert tq.coverage == 0.0
     (coverage,) = [c for c in process_checks(tq, path.rules, min_coverage=0.99) if c.name == "coverage"]
     assert not coverage.ok
+
+
+def test_each_ply_is_laid_at_its_own_work_azimuth() -> None:
+    bowl = Bowl(radius=0.05, flange_width=0.04)
+    table = {
+        "tow_width_mm": 3.175,
+        "tows": 1,
+        "pattern": "geodesic",
+        "work_azimuth_deg": -80,
+        "ply": [{"angle_deg": 0, "region": "dome"}, {"angle_deg": 0, "region": "flange", "work_azimuth_deg": 0}],
+    }
+    path = paths.plan(bowl, layup_from_table(table, "s.toml"))
+    for ply, azimuth in ((0, -80.0), (1, 0.0)):
+        starts = [s[0] for s in path.courses() if path.ply[s[0]] == ply]
+        phi = np.arctan2(path.points[starts, 1], path.points[starts, 0])  # each course's own azimuth
+        # The stage turns each course to the ply's work azimuth: stage angle + azimuth of the course.
+        laid = np.angle(np.exp(1j * (path.stage_angle[starts] + phi)))
+        np.testing.assert_allclose(laid, np.radians(azimuth), atol=1e-9)
