@@ -15,7 +15,7 @@ from cell.study import pipeline, scenario
 
 
 def rows(repeats: int) -> list[Row]:
-    sc = scenario.load(scenarios_path() / "bowl.toml")
+    sc = scenario.load(scenarios_path() / "bowl_paper.toml")
     path, program, cell = pipeline.plan(sc)
     program, press = compaction.with_presses(program, sc.process.ramp)
     factors, overheads = [], []
@@ -41,7 +41,7 @@ def rows(repeats: int) -> list[Row]:
             "x",
             goal=15.0,
             extra={
-                "scenario": "bowl.toml",
+                "scenario": "bowl_paper.toml",
                 "compaction_force_n": sc.process.force,
                 "sim_time_s": log.sim_time,
                 "samples": factors,

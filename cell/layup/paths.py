@@ -336,6 +336,12 @@ class Layup:
         work_azimuth: Stage azimuth at which the "geodesic" pattern's courses are laid [rad] (0: the
             stage's +x): the stage turns course i at mandrel azimuth phi_i there (stage angle
             work_azimuth - phi_i), so it chooses where the arm works on the dome.
+        corner_clearance: Bowl: every ply leaves out the ring about the flange-dome corner that the
+            compaction roller cannot reach (`corner_band`): a square inside corner takes a radius filler or
+            a hand-laid patch, not AFP courses. False lays into the corner as the paper's program does (the
+            roller's cylinder against the mandrel is not checked).
+        rim_trim: Bowl: the outer strip of the flange, this wide [m], is trim allowance, left out of every
+            ply (the tows run on to the rim and are trimmed off with it after cure); 0: none.
         strategy: How the courses run (`cell.layup.strategies.STRATEGIES`): "plane_cut" (the paper's
             plane cut and offsets, and the bowl and Y patterns), "geodesic", "parallel", "fixed_angle"
             (courses over the layup surface facing within ``max_tilt`` of +z, on any mandrel; the program's
@@ -358,6 +364,8 @@ class Layup:
     drop_tows: bool = True
     work_azimuth: float = 0.0
     strategy: str = "auto"
+    corner_clearance: bool = False
+    rim_trim: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.rules:
@@ -371,6 +379,8 @@ class Layup:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ConfigError(None, name, v, "a finite value > 0")
+        if not (np.isfinite(self.rim_trim) and self.rim_trim >= 0):
+            raise ConfigError(None, "rim_trim", self.rim_trim, "a finite width >= 0")
         if int(self.tows) != self.tows or self.tows < 1:
             raise ConfigError(None, "tows", self.tows, "an integer >= 1")
         if int(self.cycles) != self.cycles or self.cycles < 1:
@@ -410,6 +420,8 @@ LAYUP_KEYS: dict[str, tuple[str, float, str]] = {
     "drop_tows": ("drop_tows", 1, "boolean"),
     "work_azimuth_deg": ("work_azimuth", float(np.pi / 180), "number"),
     "strategy": ("strategy", 1, "string"),
+    "corner_clearance": ("corner_clearance", 1, "boolean"),
+    "rim_trim_mm": ("rim_trim", 1e-3, "number"),
 }
 
 
@@ -425,6 +437,7 @@ LAYUP_BOUNDS: dict[str, tuple[float, float, str]] = {
     "max_tilt_deg": (1.0, 180.0, "an angle from the +z axis"),
     "roller_compliance_mm": (0.01, 20.0, "a roller closes at least a hundredth and at most 20 mm of gap"),
     "work_azimuth_deg": (-360.0, 360.0, "an angle of at most one turn"),
+    "rim_trim_mm": (0.0, 100.0, "a trim allowance narrower than the widest flange leaves"),
 }
 #: Most plies one scenario lays.
 MAX_PLIES = 100
@@ -905,11 +918,23 @@ def _bowl(bowl: Bowl, layup: Layup, pattern: str) -> list[tuple[int, _Course]]:
     i_flange = bowl.patch_names.index("flange")
     out: list[tuple[int, _Course]] = []
     for ply, angle in enumerate(layup.plies):
+        region = layup.rules[ply].region
+        flange_ok, dome_ok = region in ("all", "flange"), region in ("all", "dome")
         if pattern == "geodesic":
-            out += [(ply, c) for c in _radial_flange(bowl, layup, angle)]
-            out += [(ply, c) for c in _geodesic_dome(bowl, layup, angle)]
+            # The dome first: its last course ends high up near the pole, and the move from there to the
+            # flange's rim stays clear of the mandrel (from the flange's inner end to the dome's foot, the
+            # head's fork swept through the flange).
+            rule = layup.rules[ply]
+            azimuth = layup.work_azimuth if rule.work_azimuth is None else rule.work_azimuth
+            ply_layup = replace(layup, plies=(angle,), rules=(rule,), work_azimuth=azimuth)
+            if dome_ok:
+                out += [(ply, c) for c in _geodesic_dome(bowl, ply_layup, angle)]
+            if flange_ok:
+                out += [(ply, c) for c in _radial_flange(bowl, ply_layup, angle)]
             continue
-        if pattern == "meridian":
+        if not flange_ok:
+            pass
+        elif pattern == "meridian":
             out += [(ply, c) for c in _parallel(bowl, layup, angle, (i_flange,))]
         elif pattern == "hoop":
             n = max(1, int(np.ceil(bowl.flange_width / w - 1e-9)))
@@ -918,6 +943,8 @@ def _bowl(bowl: Bowl, layup: Layup, pattern: str) -> list[tuple[int, _Course]]:
                 out.append((ply, _circle_course(flange, rho, spacing, rho)))
         else:  # helical: one flange spiral, then one dome spiral
             out.append((ply, _spiral(flange, bowl.outer_radius - w / 2, r + w / 2, -w, spacing)))
+        if not dome_ok:
+            continue
         if pattern in ("meridian", "hoop"):
             # The meridian is the dome's cut by the plane through its axis (Eq. 26 with M = z, P = x); on
             # the sphere its arc length is R theta, so the meridian points are one course width apart.
@@ -929,6 +956,27 @@ def _bowl(bowl: Bowl, layup: Layup, pattern: str) -> list[tuple[int, _Course]]:
         else:
             out.append((ply, _spiral(dome, np.pi / 2 - w / (2 * r), w / (2 * r), -w / r, spacing)))
     return out
+
+
+def corner_band(bowl: Bowl, overtravel: float, roller_radius: float = ROLLER_RADIUS) -> tuple[float, float]:
+    """The ring about the chuck axis [m] (inner, outer radius in the mandrel's x-y) around the bowl's
+    flange-dome corner where the compaction roller cannot lay: ``Layup.corner_clearance``.
+
+    The flange meets the dome square. A roller of radius r on the flange at a distance rho from the axis
+    clears the sphere of radius R while its axis stays R + r from the sphere's centre: rho >= sqrt((R + r)^2
+    - r^2). On the dome at polar angle theta it clears the flange plane while its axis stays r above it:
+    cos(theta) >= r / (R + r). The roller also runs ``overtravel`` past each cut (and before each add),
+    along the flange's radius and the dome's meridian, so the ply's edges sit that much further out: at
+    sqrt((R + r)^2 - r^2) + overtravel on the flange and at R sin(theta_max - overtravel / R) on the dome.
+
+    Returns:
+        (inner, outer) radii [m]: the ring left out of every ply.
+    """
+    r, rho = bowl.radius, roller_radius
+    outer = float(np.sqrt((r + rho) ** 2 - rho**2) + overtravel)
+    theta = float(np.arccos(rho / (r + rho))) - overtravel / r
+    inner = float(r * np.sin(max(theta, 0.0)))
+    return inner, min(outer, bowl.outer_radius)
 
 
 def meridian_width(radius: float, layup: Layup) -> float:
@@ -952,6 +1000,27 @@ def meridian_width(radius: float, layup: Layup) -> float:
         roller = np.sqrt(radius**2 + edge**2) - radius <= layup.roller_compliance * (1 + 1e-12)
         fed &= steer & roller
     return float(fed.sum() * layup.tow_width)
+
+
+#: Largest odd factor of the geodesic dome's course count (`course_count`).
+MAX_ODD_FACTOR = 15
+
+
+def course_count(least: float) -> int:
+    """The number of geodesic dome courses: the smallest m 2^k >= ``least`` with m odd and at most
+    `MAX_ODD_FACTOR` (at most 1/8 more than ``least``).
+
+    Course i of rank v (`_rank`) is cut between its nearest courses of higher rank, 2^v courses away on
+    either side, when n is a multiple of 2^(v + 1). Past the largest such power, the last of the m courses of
+    the highest ranks has its neighbours at different distances (with n = 99, course 98 lies 2 courses from
+    course 96 and 1 from course 0) and laps the nearer one by most of its width before it is cut. With m
+    at most 15 those courses stand 2 pi R sin(theta) / m apart at polar angle theta: 7.6 mm only within
+    9 deg of the pole of a 50 mm dome, inside any polar opening.
+    """
+    n = max(1, int(np.ceil(least - 1e-9)))
+    while n // (n & -n) > MAX_ODD_FACTOR:  # n // (n & -n): the odd part of n
+        n += 1
+    return n
 
 
 def _rank(i: int, n: int) -> int:
@@ -982,7 +1051,7 @@ def _geodesic_dome(bowl: Bowl, layup: Layup, angle: float) -> list[_Course]:
     width = meridian_width(r, layup)
     if width <= 0:
         return []
-    n = max(1, int(np.ceil(2 * np.pi * r / width - 1e-9)))
+    n = course_count(2 * np.pi * r / width)
     ranks = [_rank(i, n) for i in range(n)]
     centre = bowl.centre
     # The seam is a concave corner (the flange meets the dome square): at the seam a tow's edges, offset
@@ -1408,6 +1477,14 @@ def plan(mandrel: Mandrel, layup: Layup) -> ToolPath:
             else:
                 plies += [(ply, c) for c in _strategy_courses(mandrel, ply_layup, strategy, angle, shift)]
     elif isinstance(mandrel, Bowl):
+        bands: list[Callable[[PlyRules], tuple[float, float]]] = []
+        if layup.corner_clearance:
+            bands.append(lambda r: corner_band(mandrel, r.overtravel))
+        if layup.rim_trim > 0:  # out to twice the rim: the tows' ends past it are trimmed off too
+            bands.append(lambda r: (max(0.0, mandrel.outer_radius - layup.rim_trim), 2 * mandrel.outer_radius))
+        if bands:
+            rules = tuple(replace(r, bands=(*r.bands, *(b(r) for b in bands))) for r in layup.rules)
+            layup = replace(layup, rules=rules)
         plies = _bowl(mandrel, layup, pattern)
     elif isinstance(mandrel, YShape):
         if pattern == "top":
