@@ -104,4 +104,23 @@ def edge_radii(mandrel: Mandrel, path: ToolPath, lines: PathLines | None = None)
     return out
 
 
-__all__ = ["edge_radii", "roller_gaps", "tow_roller_gaps"]
+def laid_points(path: ToolPath) -> np.ndarray:
+    """(M, T): the tow is laid at the point (on the segment it starts or the one it ends)."""
+    assert path.tow_on is not None  # `ToolPath.__post_init__` sets it
+    on = path.tow_on.copy()
+    prev = np.r_[False, path.course[1:] == path.course[:-1]]
+    on[1:] |= path.tow_on[:-1] & prev[1:, None]
+    return on
+
+
+def laid_edge_radii(mandrel: Mandrel, path: ToolPath, lines: PathLines | None = None) -> np.ndarray:
+    """`edge_radii` where the tow is laid (`laid_points`), inf elsewhere, (M, T) [m].
+
+    The one steering evaluation of a program: the quality counts the laid points below
+    ``path.min_steering_radius``, and the tow planner drops tows until there are none (`cell.layup.tows.layout`
+    checks its program with this very call, on the program's own points).
+    """
+    return np.where(laid_points(path), edge_radii(mandrel, path, lines), np.inf)
+
+
+__all__ = ["edge_radii", "laid_edge_radii", "laid_points", "roller_gaps", "tow_roller_gaps"]

@@ -452,9 +452,8 @@ def tow_quality(
     if report is None:
         report = _recount(path)
     counts = report.counts(path.tows)
-    on = _laid_points(path)
-    radius = edge_radii(mandrel, path, tow_lines)
-    r_laid = np.where(on, radius, np.inf)
+    on = conformity.laid_points(path)
+    r_laid = conformity.laid_edge_radii(mandrel, path, tow_lines)  # the tow planner's own check (one home)
     tow_gap = conformity.tow_roller_gaps(mandrel, path, tow_lines)  # (M, T): edges and centre
     g_laid = np.where(on, tow_gap, 0.0)
     has = np.all(np.isfinite(path.nominal), axis=1)
@@ -498,15 +497,6 @@ def tow_quality(
         min_laid_length=_shortest_piece(path),
         sheet=sh,
     )
-
-
-def _laid_points(path: ToolPath) -> np.ndarray:
-    """(M, T): the tow is laid at the point (on the segment it starts or the one it ends)."""
-    assert path.tow_on is not None  # `ToolPath.__post_init__` sets it
-    on = path.tow_on.copy()
-    prev = np.r_[False, path.course[1:] == path.course[:-1]]
-    on[1:] |= path.tow_on[:-1] & prev[1:, None]
-    return on
 
 
 def _off_edge_area(mandrel: Mandrel, path: ToolPath, lines: towlines.PathLines, ply: int, rule: PlyRules) -> float:

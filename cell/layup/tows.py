@@ -523,18 +523,56 @@ def layout(
         mandrel: The mandrel.
         path: The course-level program (`cell.layup.paths.plan`).
         roller_compliance: Drop a tow where the roller stands off it by more than this [m]; None: never.
-        steer: Drop a tow where its inner edge steers tighter than ``path.min_steering_radius``.
+        steer: Drop a tow where its inner edge steers tighter than ``path.min_steering_radius``, judged at
+            the course's points and then on the program's own (`conformity.laid_edge_radii`, the quality's
+            count): the points inserted at adds and cuts shorten the edge's stencil next to them, so a
+            laid point can steer tighter there than at the course's sampling. Such a point's course points
+            are dropped too and the tows laid out again, until the program has none.
     """
-    tows = path.tows
-    steering_ok = np.ones((len(path.points), tows), bool)
-    roller_ok = np.ones((len(path.points), tows), bool)
-    decisions: list[dict] = []
+    steering_ok = np.ones((len(path.points), path.tows), bool)
+    roller_ok = np.ones((len(path.points), path.tows), bool)
     # Every tow's edges and centre at every point, once: the boundary, steering and roller use them all.
     lines = path_lines(mandrel, path)
     if steer and len(path.points):
         steering_ok = conformity.edge_radii(mandrel, path, lines) >= path.min_steering_radius
     if roller_compliance is not None and len(path.points):
         roller_ok = conformity.tow_roller_gaps(mandrel, path, lines) <= roller_compliance
+    while True:
+        program, report, pieces = _laid_out(mandrel, path, lines, steering_ok, roller_ok)
+        if not steer:
+            return program, report
+        worse = _over_steered(mandrel, path, program, pieces) & steering_ok
+        if not worse.any():  # each pass drops at least one more point: this ends
+            return program, report
+        steering_ok = steering_ok & ~worse
+
+
+def _over_steered(mandrel: Mandrel, path: ToolPath, program: ToolPath, pieces: list[dict]) -> np.ndarray:
+    """(M, T) the course points of ``path`` at (or, for an inserted point, either side of) each laid point of
+    ``program`` whose tow steers past the limit (`conformity.laid_edge_radii`)."""
+    out = np.zeros((len(path.points), path.tows), bool)
+    if not len(program.points):
+        return out
+    bad = conformity.laid_edge_radii(mandrel, program) < program.min_steering_radius
+    for p, k in np.argwhere(bad):
+        piece = pieces[int(program.course[p])]
+        sel = piece["sel"]
+        j = int(np.argmin(np.linalg.norm(path.points[sel] - program.points[p], axis=1)))
+        if np.linalg.norm(path.points[sel[j]] - program.points[p]) > 1e-12:  # inserted: the segment it is on
+            s = piece["lo"] + program.arc_length[p]
+            j = int(np.clip(np.searchsorted(path.arc_length[sel], s), 1, len(sel) - 1))
+            out[sel[j - 1], k] = True
+        out[sel[j], k] = True
+    return out
+
+
+def _laid_out(
+    mandrel: Mandrel, path: ToolPath, lines: PathLines, steering_ok: np.ndarray, roller_ok: np.ndarray
+) -> tuple[ToolPath, TowReport, list[dict]]:
+    """`layout` with the process limits' verdicts at every course point (M, T): the program, its report and
+    its pieces (the courses laid, `_assemble`'s input)."""
+    tows = path.tows
+    decisions: list[dict] = []
     feasible = steering_ok & roller_ok
     rules = path.rules or (PlyRules(),) * len(path.ply_angles)
     converge = convergence_cuts(mandrel, path, feasible & _fed_everywhere(path, rules))
@@ -607,7 +645,7 @@ def layout(
         pieces.append({"sel": sel, "ply": ply, "intervals": per_tow, "lo": lo, "hi": hi})
     program = _assemble(mandrel, path, pieces, events)  # fills in the events
     report = TowReport(tuple(events), tuple(short), tuple(bridged), dropped, tuple(decisions))
-    return replace(program, notes=report.as_dict(tows)), report
+    return replace(program, notes=report.as_dict(tows)), report, pieces
 
 
 def _at(mandrel: Mandrel, path: ToolPath, sel: np.ndarray, s: np.ndarray) -> dict[str, np.ndarray]:
