@@ -6,13 +6,15 @@ with walls, about 0.5 mm facets, written into a temporary folder as a binary STL
 
 Rows: `mesh_closest_points_per_s` (200,000 points within 2 mm of the surface, one thread),
 `mesh_closest_points_vs_trimesh` (its ratio to trimesh's closest point on the same points) and
-`plan_mesh_160k_s` (`cell plan`'s work in process: load and check the mesh, plan the tows, the quality; not
-the interpreter's start and imports). Each row also gives its CPU time: on a shared machine the wall time
-of single-threaded work can be several times its CPU time.
+`plan_mesh_160k_s` (`cell plan`'s work in process with the default strategy "auto": load and check the mesh,
+plan every strategy's tows and keep the best, the quality; not the interpreter's start and imports; its
+extras give ``plane_cut`` alone). Each row also gives its CPU time: on a shared machine the wall time of
+single-threaded work can be several times its CPU time.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import statistics
 import tempfile
@@ -27,12 +29,11 @@ import numpy as np
 import trimesh
 
 from cell.bench.core import Row, median_time
-from cell.layup import tows
 from cell.layup.paths import quality
 from cell.mandrels import MeshMandrel
 from cell.mandrels.meshing import height_field_solid
 from cell.resources import scenarios_path
-from cell.study import scenario
+from cell.study import pipeline, scenario
 
 #: Face count of the fine panel (the issue's 160,000-face panel).
 FACES = 160_000
@@ -131,25 +132,42 @@ def _closest_rows(mandrel: MeshMandrel, repeats: int) -> list[Row]:
 
 
 def _plan_row(stl: Path, folder: Path, repeats: int) -> Row:
-    """`cell plan`'s work (load, tow-level plan, quality) on `scenarios/mesh.toml` with the fine panel."""
+    """`cell plan`'s work on `scenarios/mesh.toml` with the fine panel, with its default strategy ("auto":
+    every strategy planned and scored, `cell.layup.choose`): load, tow-level plan, course and tow quality.
+    The extras give the same with ``strategy = "plane_cut"`` alone."""
     text = (scenarios_path() / "mesh.toml").read_text()
     table = tomllib.loads(text)
     old = table["mandrel"]["path"]
     toml = folder / "mesh_160k.toml"
     toml.write_text(text.replace(f'"{old}"', f'"{stl.as_posix()}"'))
+    chosen: list[str] = []
 
-    def plan() -> None:
+    def plan(strategy: str | None = None) -> None:
         sc = scenario.load(toml, simulate=False)
-        quality(tows.plan(sc.mandrel, sc.layup), sc.mandrel)
+        if strategy is not None:
+            sc = dataclasses.replace(sc, layup=dataclasses.replace(sc.layup, strategy=strategy))
+        program = pipeline.plan_path(sc)
+        quality(program, sc.mandrel)
+        pipeline.tow_quality_of(sc, program)
+        chosen.append(str(program.notes.get("strategy", {}).get("chosen", strategy)))
 
     wall, cpu, samples = _timed(plan, repeats)
+    one, one_cpu, one_samples = _timed(partial(plan, "plane_cut"), repeats)
     return Row(
         "plan_mesh_160k_s",
         wall,
         "s",
         goal=GOAL_PLAN_S,
         higher_is_better=False,
-        extra={"cpu_s": cpu, "samples_s": samples},
+        extra={
+            "strategy": "auto",
+            "chosen": chosen[0],
+            "cpu_s": cpu,
+            "samples_s": samples,
+            "plane_cut_s": one,
+            "plane_cut_cpu_s": one_cpu,
+            "plane_cut_samples_s": one_samples,
+        },
     )
 
 

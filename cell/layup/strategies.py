@@ -31,9 +31,11 @@ from functools import lru_cache
 import numpy as np
 import potpourri3d as pp3d
 import trimesh
+from scipy.sparse import coo_matrix, diags
 
 from cell.mandrels import Mandrel, MeshMandrel
 from cell.mandrels.meshing import chain_edges, chain_segments
+from cell.mandrels.meshquery import MeshIndex
 
 #: The course strategies, in the order `strategy = "auto"` prefers them on a tie (docs: scenarios/README.md).
 STRATEGIES = ("plane_cut", "geodesic", "parallel", "fixed_angle")
@@ -78,6 +80,13 @@ class Surface:
 @lru_cache(maxsize=16)
 def _trimesh(surface: Surface) -> trimesh.Trimesh:
     return trimesh.Trimesh(surface.vertices, surface.faces, process=False)
+
+
+@lru_cache(maxsize=16)
+def _index(surface: Surface) -> MeshIndex:
+    """The triangulation's AABB tree (exact closest points), built once per surface: every strategy and
+    ply on it share it (trimesh's closest point, 50x slower, was most of "auto"'s planning time)."""
+    return MeshIndex(surface.mesh, crease_angle=0.0)
 
 
 @lru_cache(maxsize=8)
@@ -167,16 +176,14 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 def _tangent(surface: Surface, line: np.ndarray, d: np.ndarray) -> np.ndarray:
     """``d`` projected onto the tangent planes along a line (the nominal of a plane-cut-like ply)."""
-    _, _, tri = trimesh.proximity.closest_point(surface.mesh, line)
-    n = surface.mesh.face_normals[tri]
+    n = surface.mesh.face_normals[_index(surface).closest(line).face]
     return _unit(d - np.einsum("ij,j->i", n, d)[:, None] * n)
 
 
 def _locate(surface: Surface, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Closest points on the triangulation: (point (N, 3), distance (N,), face (N,), barycentric (N, 3))."""
-    cp, dist, tri = trimesh.proximity.closest_point(surface.mesh, points)
-    bary = trimesh.triangles.points_to_barycentric(surface.mesh.triangles[tri], cp)
-    return np.asarray(cp), np.asarray(dist), np.asarray(tri), np.clip(bary, 0.0, 1.0)
+    c = _index(surface).closest(points)
+    return c.point, c.distance, c.face, c.bary
 
 
 def _interpolate(surface: Surface, field: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -400,18 +407,23 @@ def _boundary_from_interior(surface: Surface, field: np.ndarray) -> np.ndarray:
     known = np.ones(len(surface.vertices), bool)
     known[np.unique(edges[once])] = False
     out = field.copy()
-    neighbours = mesh.vertex_neighbors
+    # Each pass sets every unknown vertex with known neighbours to their mean (the neighbours known at the
+    # pass's start), as one sparse product over the vertex adjacency.
+    unique = mesh.edges_unique
+    n_v = len(surface.vertices)
+    adjacency = coo_matrix(
+        (np.ones(2 * len(unique)), (np.r_[unique[:, 0], unique[:, 1]], np.r_[unique[:, 1], unique[:, 0]])),
+        shape=(n_v, n_v),
+    ).tocsr()
     for _ in range(4):
         todo = np.flatnonzero(~known)
         if not len(todo):
             break
-        fixed = []
-        for i in todo:
-            nb = [j for j in neighbours[i] if known[j]]
-            if nb:
-                out[i] = out[nb].mean(axis=0)
-                fixed.append(i)
-        known[fixed] = True
+        rows = adjacency[todo] @ diags(known.astype(float))
+        count = np.asarray(rows.sum(axis=1)).ravel()
+        fixed = count > 0
+        out[todo[fixed]] = (rows[fixed] @ out) / count[fixed, None]
+        known[todo[fixed]] = True
     n = surface.normals
     return _unit(out - np.einsum("ij,ij->i", out, n)[:, None] * n)
 
