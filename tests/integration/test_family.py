@@ -34,21 +34,7 @@ def hard(panel: Panel) -> bool:
     return float(np.max(np.abs(k1 * k2))) * panel.span / 2 > 1 / STEERING_LIMIT
 
 
-#: Panels that fail today for reasons not yet fixed (issue 14 stays open on them). Strict: a fix makes the
-#: test XPASS, which fails the run until the panel leaves this list.
-KNOWN_FAILURES = {
-    "cap_r40": "two tow points steer at 1307 mm after the tow drops: the tow planner and the quality count "
-    "disagree there (not diagnosed)",
-}
-PANELS = [
-    pytest.param(p, marks=pytest.mark.xfail(strict=True, reason=KNOWN_FAILURES[p.name]))
-    if p.name in KNOWN_FAILURES
-    else p
-    for p in FAMILY
-]
-
-
-@pytest.mark.parametrize("panel", PANELS, ids=lambda p: p.name)
+@pytest.mark.parametrize("panel", FAMILY, ids=lambda p: p.name)
 def test_the_panel_is_laid_or_the_machine_says_why(panel, tmp_path):
     row = family.run(panel, tmp_path / panel.name)
     # The tow drops leave no steering or roller conformity violation, whatever the panel.
@@ -69,6 +55,17 @@ def test_the_panel_is_laid_or_the_machine_says_why(panel, tmp_path):
     if process:
         assert hard(panel), f"{panel.name} is within the process's reach but fails {sorted(process)}"
         assert process <= PROCESS, row
+
+
+def test_the_40_mm_cap_is_beyond_the_process_and_says_so(tmp_path):
+    # |K| times half its width is far past 1 / 1350 mm (`hard`): geodesics one course apart converge into
+    # laps and gaps, and the tows that would steer past the limit are dropped (none is left past it, on the
+    # program's own points), so the part is not covered; the run names those process reasons.
+    panel = next(p for p in FAMILY if p.name == "cap_r40")
+    assert hard(panel)
+    row = family.run(panel, tmp_path / panel.name, simulate=False)
+    assert not row.valid and row.steering_violations == 0
+    assert {"coverage", "max_gap"} <= set(row.failed) and "steering" not in row.failed, row
 
 
 def test_the_hard_panels_are_the_tight_ones():
