@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
+import trimesh
 
 from cell.errors import ConfigError
 from cell.layup import choose, paths, strategies, tows
 from cell.layup.choose import Score
+from cell.layup.paths import Layup
 from cell.layup.quality import tow_quality
-from cell.mandrels import Bowl, Plate
+from cell.mandrels import Bowl, MeshMandrel, Plate
+from cell.mandrels.family import Panel
 
 PLATE = Plate(length=0.04, width=0.03, thickness=0.01)
 W = 2 * 6.35e-3
@@ -98,3 +103,64 @@ def test_the_score_is_validity_then_coverage_then_gaps_then_travel():
     assert good.key() < Score(**{**base, "gap_overlap_area": 2e-5}).key()
     assert good.key() < Score(**{**base, "travel": 1.1}).key()
     assert good.key() == Score(**{**base, "coverage": 0.99504}).key()  # to 0.1 %: a tie keeps the earlier
+
+
+@pytest.fixture(scope="module")
+def small_panel(tmp_path_factory):
+    """A 20 mm saddle panel (R = 150 mm) as a mesh mandrel, written as an STL in mm."""
+    mesh = Panel("saddle", 0.15, span=0.02, length=0.02, edge=0.01).mesh()
+    mesh.apply_scale(1e3)
+    path = tmp_path_factory.mktemp("panel") / "saddle.stl"
+    mesh.export(path)
+    return MeshMandrel(str(path))
+
+
+def test_the_triangulation_index_finds_the_exact_closest_points(small_panel):
+    s = _surface(small_panel)
+    rng = np.random.default_rng(0)
+    p = s.vertices[rng.integers(len(s.vertices), size=100)] + rng.normal(0.0, 1e-3, (100, 3))
+    point, dist, face, bary = strategies._locate(s, p)  # noqa: SLF001
+    # Brute force over every triangle (trimesh's own closest point misses by up to 32 um on these points).
+    tri = s.mesh.triangles
+    every = np.stack([trimesh.triangles.closest_point(tri, np.tile(q, (len(tri), 1))) for q in p])
+    np.testing.assert_allclose(dist, np.linalg.norm(every - p[:, None], axis=2).min(axis=1), atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(point - p, axis=1), dist, atol=1e-12)
+    np.testing.assert_allclose(np.einsum("nk,nkc->nc", bary, s.vertices[s.faces[face]]), point, atol=1e-12)
+
+
+def test_the_boundary_fill_is_the_mean_of_the_known_neighbours(small_panel):
+    s = _surface(small_panel)
+    field = np.random.default_rng(1).normal(size=(len(s.vertices), 3))
+    # The reference: vertex by vertex, each pass from the neighbours known at its start.
+    edges = s.mesh.edges_sorted
+    known = np.ones(len(s.vertices), bool)
+    known[np.unique(edges[trimesh.grouping.group_rows(edges, require_count=1)])] = False
+    want = field.copy()
+    for _ in range(4):
+        fixed = []
+        for i in np.flatnonzero(~known):
+            nb = [j for j in s.mesh.vertex_neighbors[i] if known[j]]
+            if nb:
+                want[i] = want[nb].mean(axis=0)
+                fixed.append(i)
+        known[fixed] = True
+    n = s.normals
+    want = strategies._unit(want - np.einsum("ij,ij->i", want, n)[:, None] * n)  # noqa: SLF001
+    np.testing.assert_allclose(strategies._boundary_from_interior(s, field), want, atol=1e-12)  # noqa: SLF001
+
+
+def test_auto_chooses_as_each_strategy_planned_alone_from_scratch(small_panel):
+    # "auto" shares the triangulation, its AABB tree and its solvers between the candidates; each
+    # strategy planned alone, with every cache cleared first, scores the same and the choice is the same.
+    layup = Layup(tow_width=3.175e-3, tows=2, plies=(0.0,), min_steering_radius=0.5, roller_compliance=1e-3)
+    path, _ = choose.plan_tows(small_panel, layup)
+    got = path.notes["strategy"]
+    alone = []
+    for s in choose.applicable(small_panel, layup):
+        for cached in (strategies.layup_surface, strategies._index, strategies._tracer, strategies._vector_heat):  # noqa: SLF001
+            cached.cache_clear()
+        p, report = tows.plan_tows(small_panel, replace(layup, strategy=s))
+        tq = tow_quality(small_panel, p, report, roller_compliance=layup.roller_compliance)
+        alone.append(choose.score(s, p, tq, choose.Limits()))
+    assert got["candidates"] == [a.as_dict() for a in alone]
+    assert got["chosen"] == min(alone, key=Score.key).strategy
