@@ -163,8 +163,34 @@ class PathLines:
         return Lines(self.end[idx][:, columns], self.stop[idx][:, columns], self.u[idx[0], columns], normal)
 
 
+#: The last programs' tow lines (`path_lines`), by the identity of what they are computed from: the tow
+#: planner checks its program's steering with them, then the quality measures the same program.
+_LINES: dict[tuple, tuple[tuple, PathLines]] = {}
+_KEPT = 2
+
+
 def path_lines(mandrel: Mandrel, path: ToolPath) -> PathLines:
-    """Every tow's edges and centre at every program point (`PathLines`), one `offset_lines` per ply."""
+    """Every tow's edges and centre at every program point (`PathLines`), one `offset_lines` per ply.
+
+    The same mandrel and program arrays again (a program rebuilt with new notes, say) give the same,
+    read-only, `PathLines` without walking the lines again.
+    """
+    sources = (mandrel, path.points, path.frames, path.ply, path.rules)
+    key = (*(id(x) for x in sources), path.tows, path.tow_width, path.ply_angles)
+    hit = _LINES.get(key)
+    if hit is not None and all(a is b for a, b in zip(hit[0], sources, strict=True)):
+        return hit[1]
+    out = _path_lines(mandrel, path)
+    for a in (out.end, out.stop, out.u, out.normal):
+        if a is not None:
+            a.setflags(write=False)
+    _LINES[key] = (sources, out)  # holding the sources keeps their ids from being reused
+    while len(_LINES) > _KEPT:
+        _LINES.pop(next(iter(_LINES)))
+    return out
+
+
+def _path_lines(mandrel: Mandrel, path: ToolPath) -> PathLines:
     rules = path.rules or (PlyRules(),) * max(1, len(path.ply_angles))
     m = 2 * path.tows + 1
     end, stop, u = (

@@ -553,7 +553,7 @@ def _over_steered(mandrel: Mandrel, path: ToolPath, program: ToolPath, pieces: l
     out = np.zeros((len(path.points), path.tows), bool)
     if not len(program.points):
         return out
-    bad = conformity.laid_edge_radii(mandrel, program) < program.min_steering_radius
+    bad = conformity.laid_edge_radii(mandrel, program, path_lines(mandrel, program)) < program.min_steering_radius
     for p, k in np.argwhere(bad):
         piece = pieces[int(program.course[p])]
         sel = piece["sel"]
