@@ -113,6 +113,12 @@ def layup_surface(mandrel: Mandrel, max_tilt: float, resolution: float = RESOLUT
     area = float(sub.area)
     edge = max(resolution, np.sqrt(4 * area / (np.sqrt(3) * MAX_FACES)) * 1.05)
     v, f = trimesh.remesh.subdivide_to_size(sub.vertices, sub.faces, max_edge=edge, max_iter=20)
+    while len(f) > MAX_FACES:
+        # Slivers (the bundled curved panel's 0.6 x 100 mm arc facets) split into four along both sides at
+        # each step, so the estimate above can leave several times `MAX_FACES` (700,000 faces there):
+        # coarser, until within it.
+        edge *= 2.0
+        v, f = trimesh.remesh.subdivide_to_size(sub.vertices, sub.faces, max_edge=edge, max_iter=20)
     mesh = trimesh.Trimesh(v, f, process=False)
     mesh.merge_vertices(digits_vertex=10)
     mesh.remove_unreferenced_vertices()
