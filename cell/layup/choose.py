@@ -18,6 +18,14 @@ cut's straight courses, which are exact) and on the bowl and the Y (their patter
 programs, and the bowl-radius search plans them many times) ``plane_cut`` alone. An explicit strategy is
 planned as asked, on any mandrel. The chosen program's ``notes["strategy"]`` holds every candidate's
 score, so `quality.json` and `summary.json` report them.
+
+What the candidates share: the layup surface's triangulation (`strategies.layup_surface`, cached by
+mandrel), its AABB tree (`strategies._index`), the geodesic tracer and the vector heat solver (cached by
+triangulation), and the mandrel's own tree and smooth normals; each program's tow lines are walked once
+for the planner's steering check and the quality (`towlines.path_lines`). The signed heat solver is not
+shared: ``parallel`` builds it per ply on the triangulation cut along that ply's reference course. No
+candidate is pruned: validity, the first term of the key, needs a candidate's planned tows and their
+quality, and nothing cheaper bounds it, so every applicable strategy is planned and measured.
 """
 
 from __future__ import annotations
