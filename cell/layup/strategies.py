@@ -113,10 +113,10 @@ def layup_surface(mandrel: Mandrel, max_tilt: float, resolution: float = RESOLUT
     area = float(sub.area)
     edge = max(resolution, np.sqrt(4 * area / (np.sqrt(3) * MAX_FACES)) * 1.05)
     v, f = trimesh.remesh.subdivide_to_size(sub.vertices, sub.faces, max_edge=edge, max_iter=20)
-    while len(f) > MAX_FACES:
+    while len(f) > max(MAX_FACES, len(sub.faces)):
         # Slivers (the bundled curved panel's 0.6 x 100 mm arc facets) split into four along both sides at
         # each step, so the estimate above can leave several times `MAX_FACES` (700,000 faces there):
-        # coarser, until within it.
+        # coarser, until within it (or unsplit: a finer mesh is taken as it is).
         edge *= 2.0
         v, f = trimesh.remesh.subdivide_to_size(sub.vertices, sub.faces, max_edge=edge, max_iter=20)
     mesh = trimesh.Trimesh(v, f, process=False)

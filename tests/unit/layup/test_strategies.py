@@ -164,3 +164,18 @@ def test_auto_chooses_as_each_strategy_planned_alone_from_scratch(small_panel):
         alone.append(choose.score(s, p, tq, choose.Limits()))
     assert got["candidates"] == [a.as_dict() for a in alone]
     assert got["chosen"] == min(alone, key=Score.key).strategy
+
+
+def test_the_triangulation_keeps_within_its_face_budget(tmp_path, monkeypatch):
+    # A 40 x 30 mm top split to the estimated edge gives 2048 faces; with a budget of 1000 it is split
+    # more coarsely, and a budget below the mesh's own faces leaves them as they are.
+    box = trimesh.creation.box((40.0, 30.0, 10.0))
+    box.export(tmp_path / "box.stl")
+    mandrel = MeshMandrel(str(tmp_path / "box.stl"))
+    for budget in (1000, 1):
+        monkeypatch.setattr(strategies, "MAX_FACES", budget)
+        strategies.layup_surface.cache_clear()
+        s = strategies.layup_surface(mandrel, np.radians(60.0))
+        assert len(s.faces) <= max(budget, len(mandrel.trimesh.faces[mandrel.layup_faces]))
+        assert s.mesh.area == pytest.approx(1.2e-3, rel=1e-9)  # the top, whole
+    strategies.layup_surface.cache_clear()
