@@ -31,9 +31,11 @@ from functools import lru_cache
 import numpy as np
 import potpourri3d as pp3d
 import trimesh
+from scipy.sparse import coo_matrix, diags
 
 from cell.mandrels import Mandrel, MeshMandrel
 from cell.mandrels.meshing import chain_edges, chain_segments
+from cell.mandrels.meshquery import MeshIndex
 
 #: The course strategies, in the order `strategy = "auto"` prefers them on a tie (docs: scenarios/README.md).
 STRATEGIES = ("plane_cut", "geodesic", "parallel", "fixed_angle")
@@ -80,6 +82,13 @@ def _trimesh(surface: Surface) -> trimesh.Trimesh:
     return trimesh.Trimesh(surface.vertices, surface.faces, process=False)
 
 
+@lru_cache(maxsize=16)
+def _index(surface: Surface) -> MeshIndex:
+    """The triangulation's AABB tree (exact closest points), built once per surface: every strategy and
+    ply on it share it (trimesh's closest point, 50x slower, was most of "auto"'s planning time)."""
+    return MeshIndex(surface.mesh, crease_angle=0.0)
+
+
 @lru_cache(maxsize=8)
 def layup_surface(mandrel: Mandrel, max_tilt: float, resolution: float = RESOLUTION) -> Surface:
     """The triangulated layup surface of a mandrel, its edges at most ``resolution`` [m] long.
@@ -104,6 +113,12 @@ def layup_surface(mandrel: Mandrel, max_tilt: float, resolution: float = RESOLUT
     area = float(sub.area)
     edge = max(resolution, np.sqrt(4 * area / (np.sqrt(3) * MAX_FACES)) * 1.05)
     v, f = trimesh.remesh.subdivide_to_size(sub.vertices, sub.faces, max_edge=edge, max_iter=20)
+    while len(f) > max(MAX_FACES, len(sub.faces)):
+        # Slivers (the bundled curved panel's 0.6 x 100 mm arc facets) split into four along both sides at
+        # each step, so the estimate above can leave several times `MAX_FACES` (700,000 faces there):
+        # coarser, until within it (or unsplit: a finer mesh is taken as it is).
+        edge *= 2.0
+        v, f = trimesh.remesh.subdivide_to_size(sub.vertices, sub.faces, max_edge=edge, max_iter=20)
     mesh = trimesh.Trimesh(v, f, process=False)
     mesh.merge_vertices(digits_vertex=10)
     mesh.remove_unreferenced_vertices()
@@ -167,16 +182,14 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 def _tangent(surface: Surface, line: np.ndarray, d: np.ndarray) -> np.ndarray:
     """``d`` projected onto the tangent planes along a line (the nominal of a plane-cut-like ply)."""
-    _, _, tri = trimesh.proximity.closest_point(surface.mesh, line)
-    n = surface.mesh.face_normals[tri]
+    n = surface.mesh.face_normals[_index(surface).closest(line).face]
     return _unit(d - np.einsum("ij,j->i", n, d)[:, None] * n)
 
 
 def _locate(surface: Surface, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Closest points on the triangulation: (point (N, 3), distance (N,), face (N,), barycentric (N, 3))."""
-    cp, dist, tri = trimesh.proximity.closest_point(surface.mesh, points)
-    bary = trimesh.triangles.points_to_barycentric(surface.mesh.triangles[tri], cp)
-    return np.asarray(cp), np.asarray(dist), np.asarray(tri), np.clip(bary, 0.0, 1.0)
+    c = _index(surface).closest(points)
+    return c.point, c.distance, c.face, c.bary
 
 
 def _interpolate(surface: Surface, field: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -400,18 +413,23 @@ def _boundary_from_interior(surface: Surface, field: np.ndarray) -> np.ndarray:
     known = np.ones(len(surface.vertices), bool)
     known[np.unique(edges[once])] = False
     out = field.copy()
-    neighbours = mesh.vertex_neighbors
+    # Each pass sets every unknown vertex with known neighbours to their mean (the neighbours known at the
+    # pass's start), as one sparse product over the vertex adjacency.
+    unique = mesh.edges_unique
+    n_v = len(surface.vertices)
+    adjacency = coo_matrix(
+        (np.ones(2 * len(unique)), (np.r_[unique[:, 0], unique[:, 1]], np.r_[unique[:, 1], unique[:, 0]])),
+        shape=(n_v, n_v),
+    ).tocsr()
     for _ in range(4):
         todo = np.flatnonzero(~known)
         if not len(todo):
             break
-        fixed = []
-        for i in todo:
-            nb = [j for j in neighbours[i] if known[j]]
-            if nb:
-                out[i] = out[nb].mean(axis=0)
-                fixed.append(i)
-        known[fixed] = True
+        rows = adjacency[todo] @ diags(known.astype(float))
+        count = np.asarray(rows.sum(axis=1)).ravel()
+        fixed = count > 0
+        out[todo[fixed]] = (rows[fixed] @ out) / count[fixed, None]
+        known[todo[fixed]] = True
     n = surface.normals
     return _unit(out - np.einsum("ij,ij->i", out, n)[:, None] * n)
 
