@@ -39,8 +39,9 @@ PLANE_SIZE = 2.0
 FRAME_SITES = ("tool", "mandrel", "top")
 #: Most stretches beyond tolerance marked per check (besides its worst value), to bound the page.
 MAX_STRETCHES = 50
-#: The log field of the roller's compaction force [N], where the run logs one.
-FORCE = "compaction_force_n"
+#: The log field of the roller segments' forces on the part, (K, segments) [N], where the run logs them
+#: (`cell.study.pipeline`): the compaction force shown is their sum.
+FORCE = "segment_force_n"
 
 
 @dataclass(frozen=True)
@@ -69,7 +70,7 @@ class Marker:
 
     Attributes:
         label: What failed, in words with the value ("worst normal error 0.6 deg").
-        kind: "normal", "tracking", "contact" or "collision".
+        kind: "normal", "tracking", "contact", "collision" or "near_miss".
         t: Time [s]. frame: Replay frame at `t`.
         failed: True when the check fails there (beyond its tolerance), False for a worst value within it.
         point: Tool position in the mandrel frame at `t`, (3,) [m].
@@ -358,7 +359,7 @@ def build(folder: str | Path, sc: Scenario, fps: float = FPS) -> Replay:
             "tracking_error_mm": 1e3 * sc.tolerances.tracking_error,
             "contact_error_mm": 1e3 * sc.tolerances.contact_error,
         },
-        force=np.asarray(log[FORCE], float)[rows] if FORCE in log else None,
+        force=np.asarray(log[FORCE], float)[rows].sum(axis=1) if FORCE in log else None,
     )
 
 
@@ -461,7 +462,8 @@ def markers(log: dict, rec: Recording, summary: dict, sc: Scenario) -> list[Mark
 
     For each of the normal, tracking and contact errors while laying: its worst value (failed when beyond
     tolerance) and, where it fails, every other stretch of rows beyond tolerance at its worst row (the first
-    `MAX_STRETCHES`). Every collision at its first time.
+    `MAX_STRETCHES`). Every collision at its first time, and every near miss (a pair closer than
+    `tolerances.min_clearance_mm` without touching) where it first came that close.
     """
     tol = sc.tolerances
     lay = np.flatnonzero(np.asarray(rec.layup, bool))
@@ -492,6 +494,10 @@ def markers(log: dict, rec: Recording, summary: dict, sc: Scenario) -> list[Mark
     for c in summary.get("collisions", []):
         k = int(np.clip(np.searchsorted(rec.t, c["first_time_s"]), 0, len(rec.t) - 1))
         at(k, f"collision {c['geom1']} / {c['geom2']}", "collision", True)
+    for c in summary.get("near_misses", []):
+        k = int(np.clip(np.searchsorted(rec.t, c["first_time_s"]), 0, len(rec.t) - 1))
+        label = f"near miss {c['geom1']} / {c['geom2']}: {c['min_distance_mm']:.3g} mm"
+        at(k, f"{label} (clearance {1e3 * tol.min_clearance:g} mm)", "near_miss", True)
     return sorted(out, key=lambda m: m.t)
 
 

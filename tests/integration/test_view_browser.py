@@ -248,3 +248,12 @@ def test_cell_view_scene_shows_a_cell_without_a_run(tmp_path: Path) -> None:
     finally:
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=20) == 0
+
+
+def test_the_replay_shows_the_force_the_roller_segments_sensed(run_dir: Path, rep: replay.Replay) -> None:
+    # The side panel's compaction force is the sum of the segments' touch sensors at the frame's log row.
+    with np.load(run_dir / "log.npz") as z:
+        total = z["segment_force_n"].sum(axis=1)
+    assert rep.force is not None
+    np.testing.assert_allclose(rep.force, total[rep.rows], rtol=1e-6)
+    assert rep.force[rep.layup].max() > 0.0 and rep.force[0] == 0.0  # pressed while laying, not at home

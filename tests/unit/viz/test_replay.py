@@ -105,7 +105,7 @@ def test_vendored_three_is_mit() -> None:
     assert text.startswith("The MIT License")
 
 
-def test_markers_are_the_worst_errors_and_every_collision() -> None:
+def test_markers_are_the_worst_errors_every_collision_and_every_near_miss() -> None:
     t = np.arange(0.0, 10.0, 0.01)
     n = len(t)
     layup = (t > 1.0) & (t < 9.0)
@@ -116,13 +116,17 @@ def test_markers_are_the_worst_errors_and_every_collision() -> None:
     tracking[300] = 0.05  # within the 0.1 mm tolerance
     log = {"normal_error_deg": normal, "tracking_error_mm": tracking}
     rec = types.SimpleNamespace(t=t, layup=layup, rel_pos=np.arange(3 * n, dtype=float).reshape(n, 3))
-    summary = {"collisions": [{"geom1": "a", "geom2": "b", "first_time_s": 7.0, "min_distance_mm": -1.0}]}
+    summary = {
+        "collisions": [{"geom1": "a", "geom2": "b", "first_time_s": 7.0, "min_distance_mm": -1.0}],
+        "near_misses": [{"geom1": "arm/c", "geom2": "platform/d", "first_time_s": 8.0, "min_distance_mm": 1.0}],
+    }
     sc = types.SimpleNamespace(tolerances=Tolerances())
     found = replay.markers(log, rec, summary, sc)
-    kinds = [("tracking", False), ("normal", True), ("normal", True), ("collision", True)]
+    kinds = [("tracking", False), ("normal", True), ("normal", True), ("collision", True), ("near_miss", True)]
     assert [(m.kind, m.failed) for m in found] == kinds
-    assert [m.frame for m in found] == [300, 500, 601, 700]
-    assert [m.t for m in found] == pytest.approx(t[[300, 500, 601, 700]])
+    assert [m.frame for m in found] == [300, 500, 601, 700, 800]
+    assert [m.t for m in found] == pytest.approx(t[[300, 500, 601, 700, 800]])
+    assert "arm/c / platform/d: 1 mm (clearance 2 mm)" in found[4].label
     assert np.array_equal(found[1].point, rec.rel_pos[500])
     assert "worst normal error 0.8 deg" in found[1].label and "0.7 deg" in found[2].label
     assert "a / b" in found[3].label
