@@ -30,6 +30,12 @@ def models_path() -> Path:
     return _data("models")
 
 
+def convex_path() -> Path:
+    """The folder of pre-built convex decompositions (`cell.mandrels.convex`) of the bundled and the test
+    family's meshes: read-only cache entries, so a fresh install does not decompose them again."""
+    return _data("convex")
+
+
 def scenarios_path() -> Path:
     """The folder of the bundled scenario files and their meshes."""
     return _data("scenarios")

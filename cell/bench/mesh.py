@@ -188,7 +188,7 @@ def _decompose_row(repeats: int) -> Row:
     with tempfile.TemporaryDirectory(prefix="cell-bench-convex-") as tmp:
         for i in range(max(1, repeats)):
             c0, t0 = time.process_time(), time.perf_counter()
-            pieces = convex.decompose(mandrel.trimesh, cache=Path(tmp) / str(i))
+            pieces = convex.decompose(mandrel.trimesh, cache=Path(tmp) / str(i), prebuilt=False)
             samples.append(time.perf_counter() - t0)
             cpu.append(time.process_time() - c0)
         hit = convex.decompose(mandrel.trimesh, cache=Path(tmp) / "0")
@@ -196,7 +196,7 @@ def _decompose_row(repeats: int) -> Row:
         deviation = convex.deviation(pieces, np.concatenate([top.reshape(-1, 3), top.mean(axis=1)]))
         panel = MeshMandrel(str(scenarios_path() / "meshes" / "curved_panel.stl"))
         t0 = time.perf_counter()
-        convex.decompose(panel.trimesh, cache=Path(tmp) / "panel")
+        convex.decompose(panel.trimesh, cache=Path(tmp) / "panel", prebuilt=False)
         panel_s = time.perf_counter() - t0
     return Row(
         "mandrel_decompose_s",

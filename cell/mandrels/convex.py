@@ -34,6 +34,7 @@ import numpy as np
 import trimesh
 from scipy.spatial import ConvexHull
 
+from cell import resources
 from cell.math import as_batch
 
 #: Environment variable that overrides the cache folder.
@@ -135,7 +136,7 @@ def _checksum(vertices: tuple[np.ndarray, ...], faces: tuple[np.ndarray, ...]) -
     return h.hexdigest()
 
 
-def _read(path: Path, key: str) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]] | None:
+def read_entry(path: Path, key: str) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]] | None:
     """The pieces of a cache entry, or None when it is missing, unreadable, another key's or corrupt."""
     try:
         with np.load(path, allow_pickle=False) as data:
@@ -348,13 +349,17 @@ def _faces(hull: ConvexHull) -> np.ndarray:
     return faces.astype(np.int64)
 
 
-def decompose(mesh: trimesh.Trimesh, settings: Settings = DEFAULT, cache: Path | None = None) -> ConvexPieces:
-    """The convex pieces of a closed mesh [m], from the cache or decomposed now (and cached).
+def decompose(
+    mesh: trimesh.Trimesh, settings: Settings = DEFAULT, cache: Path | None = None, *, prebuilt: bool = True
+) -> ConvexPieces:
+    """The convex pieces of a closed mesh [m], from the cache (the user's, then the pre-built entries shipped
+    with cell) or decomposed now (and cached).
 
     Args:
         mesh: A watertight, consistently wound solid [m] (in the frame the pieces are wanted in).
         settings: CoACD's parameters.
         cache: The cache folder (default `cache_dir()`).
+        prebuilt: Also look among the entries shipped with cell (off: a cold decomposition, `cell bench`).
 
     Returns:
         The pieces, with their cache key and whether they came from the cache.
@@ -362,7 +367,8 @@ def decompose(mesh: trimesh.Trimesh, settings: Settings = DEFAULT, cache: Path |
     start = time.perf_counter()
     key = cache_key(mesh, settings)
     path = (cache or cache_dir()) / f"{key}.npz"
-    hit = _read(path, key)
+    # The user's cache first, then the entries shipped with cell (`resources.convex_path`, same key and checks).
+    hit = read_entry(path, key) or (read_entry(resources.convex_path() / f"{key}.npz", key) if prebuilt else None)
     if hit is not None:
         return ConvexPieces(hit[0], hit[1], key, True, time.perf_counter() - start)
     vertices: tuple[np.ndarray, ...]
@@ -411,5 +417,6 @@ __all__ = [
     "cache_dir",
     "cache_key",
     "decompose",
+    "read_entry",
     "deviation",
 ]
