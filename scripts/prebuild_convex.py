@@ -17,21 +17,7 @@ from pathlib import Path
 
 from cell import resources
 from cell.mandrels import convex
-from cell.mandrels.mesh import MeshMandrel
-from cell.study import family, scenario
-
-
-def _mandrels(tmp: Path) -> list[tuple[str, MeshMandrel]]:
-    out = []
-    for name in resources.scenario_names():
-        sc = scenario.load(resources.scenario(name), simulate=False)
-        if isinstance(sc.mandrel, MeshMandrel):
-            out.append((name, sc.mandrel))
-    for panel in family.FAMILY:
-        sc = scenario.load(family.write(panel, tmp / panel.name), simulate=False)
-        assert isinstance(sc.mandrel, MeshMandrel)
-        out.append((panel.name, sc.mandrel))
-    return out
+from cell.study import family
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -41,7 +27,7 @@ def main(argv: list[str] | None = None) -> int:
     target = resources.convex_path()
     keep = set()
     with tempfile.TemporaryDirectory() as tmp:
-        for name, mandrel in _mandrels(Path(tmp)):
+        for name, mandrel in family.bundled_meshes(Path(tmp)):
             key = convex.cache_key(mandrel.trimesh, mandrel.collision)
             keep.add(f"{key}.npz")
             for source in args.sources:

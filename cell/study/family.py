@@ -16,7 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
+from cell import resources
 from cell.mandrels.family import FAMILY, Panel
+from cell.mandrels.mesh import MeshMandrel
 from cell.study import pipeline, scenario
 
 #: Tow width [mm] and roller compliance [mm] of the family's scenarios (`scenarios/mesh.toml`'s).
@@ -84,6 +86,22 @@ def write(panel: Panel, folder: Path) -> Path:
     path = folder / f"{panel.name}.toml"
     path.write_text(scenario_toml(panel, f"{panel.name}.stl"))
     return path
+
+
+def bundled_meshes(folder: Path) -> list[tuple[str, MeshMandrel]]:
+    """(name, mandrel) of every bundled mesh scenario and every panel of the family (its scenario written into
+    ``folder``), loaded as a run loads them: the meshes whose convex decompositions ship with cell
+    (`cell.resources.convex_path`, `scripts/prebuild_convex.py`)."""
+    out = []
+    for name in resources.scenario_names():
+        sc = scenario.load(resources.scenario(name), simulate=False)
+        if isinstance(sc.mandrel, MeshMandrel):
+            out.append((name, sc.mandrel))
+    for panel in FAMILY:
+        sc = scenario.load(write(panel, folder / panel.name), simulate=False)
+        assert isinstance(sc.mandrel, MeshMandrel)  # a family scenario's mandrel is its mesh
+        out.append((panel.name, sc.mandrel))
+    return out
 
 
 @dataclass(frozen=True)
