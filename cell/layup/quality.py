@@ -6,10 +6,17 @@ Everything is measured on the laid tows, not on the course bands:
   on) is sampled; a sample is covered by a laid tow segment when it lies within half a tow width across
   it, between its ends and on the same side of the mandrel. Layers are counted per tow piece, and a tow
   that comes back over the same place (a spiral's next turn) counts again, so self-overlap is in the
-  overlap area. The largest gap (overlap) is the width of the widest uncovered (doubly covered) region:
-  the diameter of the largest disk inside it, bounded by covered samples and by the ply's boundary and
-  the surface's edge, less one sample spacing (its resolution). Gaps are therefore only ever between
-  tows that are neighbours on the surface, never across a laid region.
+  overlap area (areas are the samples' areas: an unbiased estimate, resolved to the sample spacing).
+- **Gap and overlap widths** are measured exactly, from the tow edges (`_edge_widths`): at every laid tow
+  segment's midpoint, each edge's line across the fibre (in the segment's tangent plane) is followed
+  outwards to the first other laid tow it meets (the gap, up to one tow width) and, where the edge lies
+  inside another tow, back inwards to where it leaves it (the overlap, up to one tow width). Only gaps
+  whose line stays inside the ply's surface count, so a gap is only ever between tows or courses that
+  are neighbours, never across a laid region or past a boundary. Regions wider than that are read from
+  the samples too: the diameter of the largest disk inside the uncovered (doubly covered) samples,
+  bounded by the other samples and the ply's boundary and surface edge, less one sample spacing; that
+  reading counts only above two spacings (half a tow width at the default spacing), where the grid
+  resolves it. No verdict at a tolerance below that hinges on the sampling grid.
 - **Material outside the boundary**: covered samples outside the ply boundary, plus tow width that hangs
   past the edge of the layup surface.
 - **Steering, per tow.** The geodesic curvature of both edges of every laid tow; the inner (tighter)
@@ -322,17 +329,95 @@ def _ply_surface(
 
 def _widest(
     region: np.ndarray, other: np.ndarray, points: np.ndarray, edge: np.ndarray, spacing: float
-) -> tuple[float, int]:
+) -> tuple[float, np.ndarray | None]:
     """Width of the widest region and its sample index: the diameter of the largest disk in it, bounded by
     the ``other`` samples and by ``edge`` (N,), each sample's distance to the ply boundary or surface edge,
-    less one sample spacing (to the spacing's resolution)."""
+    less one sample spacing (to the spacing's resolution); its sample point (3,) (None: no region)."""
     if not region.any():
-        return 0.0, -1
+        return 0.0, None
     d = cKDTree(points[other]).query(points[region], k=1)[0] if other.any() else np.full(int(region.sum()), np.inf)
     d = np.minimum(d, edge[region])
     i = int(np.argmax(d))
     # A sample stands for a cell one spacing wide: a region one sample across reads 0.
-    return max(0.0, 2.0 * float(d[i]) - spacing), int(np.flatnonzero(region)[i])
+    return max(0.0, 2.0 * float(d[i]) - spacing), points[np.flatnonzero(region)[i]]
+
+
+def _slab(p: np.ndarray, v: np.ndarray, lo: np.ndarray | float, hi: np.ndarray | float) -> tuple[np.ndarray, ...]:
+    """The ray parameters (t_in, t_out) (K,) where p + t v lies within [lo, hi] (-inf/inf: always, or never)."""
+    flat = np.abs(v) < 1e-12
+    within = (p >= lo) & (p <= hi)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1, t2 = (lo - p) / v, (hi - p) / v
+    t_in = np.where(flat, np.where(within, -np.inf, np.inf), np.minimum(t1, t2))
+    t_out = np.where(flat, np.where(within, np.inf, -np.inf), np.maximum(t1, t2))
+    return t_in, t_out
+
+
+def _edge_widths(
+    seg: dict[str, np.ndarray], path: ToolPath, mandrel: Mandrel, rule: PlyRules, spacing: float
+) -> tuple[float, np.ndarray | None, float, np.ndarray | None]:
+    """The widest gap and overlap between one ply's laid tows, exactly from their edges [m], each with the
+    surface point (3,) where it is (None: none).
+
+    Each laid segment is a band one tow width across (as `_layers` covers). At its midpoint station, each
+    edge's line across the fibre is followed outwards to the first other band it enters (not the same
+    pass of the same tow): that distance is the gap there, 0 where the neighbour touches or overlaps it.
+    Where the edge lies strictly inside another band, the line back inwards to where it leaves that band
+    is the overlap there (at most one tow width). A gap counts only if its line stays inside the ply's
+    surface (its midpoint inside the boundary and at least half its length from the boundary and the
+    surface's edge); gaps wider than one tow width are left to the sample grid.
+    """
+    m, w = len(seg["a"]), path.tow_width
+    if m == 0:
+        return 0.0, None, 0.0, None
+    c = np.cross(seg["n"], seg["d"])
+    mid = seg["a"] + 0.5 * seg["length"][:, None] * seg["d"]
+    src = np.r_[np.arange(m), np.arange(m)]
+    u = np.r_[np.ones(m), -np.ones(m)][:, None] * c[src]  # outwards from each edge
+    e = mid[src] + 0.5 * w * u
+    turn = np.minimum(seg["turn"], 0.5)
+    wedge = 0.5 * w * np.tan(turn) + 1e-12
+    radius = float(np.hypot(0.5 * seg["length"].max() + wedge.max(), 0.5 * w)) + w + 1e-9
+    found = cKDTree(mid).query(e, k=min(m, 32), distance_upper_bound=radius)
+    dist, j = np.asarray(found[0]), np.asarray(found[1])
+    if dist.ndim == 1:
+        dist, j = dist[:, None], j[:, None]
+    rows, cols = np.nonzero(np.isfinite(dist))
+    jv, iv = j[rows, cols], src[rows]
+    key = path.course[seg["point"]] * (path.tows + 1) + seg["tow"]
+    arc = path.arc_length[seg["point"]]
+    same = (key[jv] == key[iv]) & (np.abs(arc[jv] - arc[iv]) <= 2 * w)
+    r = e[rows] - seg["a"][jv]
+    dj, cj, nj = seg["d"][jv], c[jv], seg["n"][jv]
+    ok = ~same & (np.einsum("ij,ij->i", seg["n"][iv], nj) > 0.5) & (np.abs(np.einsum("ij,ij->i", r, nj)) < 0.25 * w)
+    rows, jv, r, dj, cj = rows[ok], jv[ok], r[ok], dj[ok], cj[ok]
+    alpha, beta = np.einsum("ij,ij->i", r, dj), np.einsum("ij,ij->i", r, cj)
+    ua, ub = np.einsum("ij,ij->i", u[rows], dj), np.einsum("ij,ij->i", u[rows], cj)
+    lo_a, hi_a = -wedge[jv], seg["length"][jv] + wedge[jv]
+    a_in, a_out = _slab(alpha, ua, lo_a, hi_a)
+    b_in, b_out = _slab(beta, ub, -0.5 * w, 0.5 * w)
+    t_in, t_out = np.maximum(a_in, b_in), np.minimum(a_out, b_out)
+    hit = (t_in <= t_out) & (t_out > 1e-12) & (t_in <= w)
+    gap = np.full(2 * m, np.inf)
+    np.minimum.at(gap, rows[hit], np.maximum(t_in[hit], 0.0))
+    inside = (alpha > lo_a) & (alpha < hi_a) & (np.abs(beta) < 0.5 * w - 1e-9)
+    back_a, back_b = _slab(alpha, -ua, lo_a, hi_a)[1], _slab(beta, -ub, -0.5 * w, 0.5 * w)[1]
+    over = np.zeros(2 * m)
+    np.maximum.at(over, rows[inside], np.minimum(np.minimum(back_a, back_b)[inside], w))
+    seen = np.isfinite(gap)
+    g_at = e[seen] + 0.5 * gap[seen, None] * u[seen]
+    room = _edge_distance(mandrel, g_at, rule, spacing) if len(g_at) else np.zeros(0)
+    fits = rule.inside(g_at[:, :2]) & (room >= 0.5 * gap[seen] - 1e-9) if len(g_at) else np.zeros(0, bool)
+    g_all, g_pts = gap[seen][fits], g_at[fits]
+    o_ok = (over > 0) & rule.inside(e[:, :2])
+    ig = int(np.argmax(g_all)) if len(g_all) else -1
+    io = int(np.argmax(np.where(o_ok, over, 0.0)))
+    return (
+        float(g_all[ig]) if ig >= 0 else 0.0,
+        g_pts[ig] if ig >= 0 else None,
+        float(over[io]) if o_ok[io] else 0.0,
+        e[io] - 0.5 * over[io] * u[io] if o_ok[io] else None,
+    )
 
 
 def _edge_distance(mandrel: Mandrel, points: np.ndarray, rule: PlyRules, spacing: float) -> np.ndarray:
@@ -439,8 +524,15 @@ def tow_quality(
         gap = inside & (layers == 0)
         over = inside & (strict >= 2)
         edge = _edge_distance(mandrel, pts, rule, sh.spacing)
-        g, gi = _widest(gap, inside & (layers > 0), pts, edge, sh.spacing)
-        o, oi = _widest(over, inside & (strict < 2), pts, edge, sh.spacing)
+        g, g_at = _widest(gap, inside & (layers > 0), pts, edge, sh.spacing)
+        o, o_at = _widest(over, inside & (strict < 2), pts, edge, sh.spacing)
+        idx = np.flatnonzero(path.ply == ply)
+        eg, eg_at, eo, eo_at = _edge_widths(_segments(path, lines, idx), path, mandrel, rule, sh.spacing)
+        # The grid's reading counts only where it resolves the region (more than two spacings across).
+        if g <= 2 * sh.spacing or eg > g:
+            g, g_at = eg, eg_at
+        if o <= 2 * sh.spacing or eo > o:
+            o, o_at = eo, eo_at
         off_edge = _off_edge_area(mandrel, path, tow_lines, int(ply), rule)
         total = float(area[inside].sum())
         plies.append(
@@ -453,8 +545,8 @@ def tow_quality(
                 outside_area=max(0.0, float(area[~inside & (layers > 0)].sum()) + off_edge),
                 max_gap=g,
                 max_overlap=o,
-                gap_at=None if gi < 0 else _where(path, lines, pts[gi]),
-                overlap_at=None if oi < 0 else _where(path, lines, pts[oi]),
+                gap_at=None if g_at is None else _where(path, lines, g_at),
+                overlap_at=None if o_at is None else _where(path, lines, o_at),
             )
         )
     notes = path.notes if report is None else report.as_dict(path.tows)
