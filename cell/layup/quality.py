@@ -8,7 +8,7 @@ Everything is measured on the laid tows, not on the course bands:
   that comes back over the same place (a spiral's next turn) counts again, so self-overlap is in the
   overlap area (areas are the samples' areas: an unbiased estimate, resolved to the sample spacing).
 - **Gap and overlap widths** are measured exactly, from the tow edges (`_edge_widths`): at every laid tow
-  segment's midpoint, each edge's line across the fibre (in the segment's tangent plane) is followed
+  segment's start, middle and end, each edge's line across the fibre (in the segment's tangent plane) is followed
   outwards to the first other laid tow it meets (the gap, up to one tow width) and, where the edge lies
   inside another tow, back inwards to where it leaves it (the overlap, up to one tow width). Only gaps
   whose line stays inside the ply's surface count, so a gap is only ever between tows or courses that
@@ -359,9 +359,10 @@ def _edge_widths(
     """The widest gap and overlap between one ply's laid tows, exactly from their edges [m], each with the
     surface point (3,) where it is (None: none).
 
-    Each laid segment is a band one tow width across (as `_layers` covers). At its midpoint station, each
-    edge's line across the fibre is followed outwards to the first other band it enters (not the same
-    pass of the same tow): that distance is the gap there, 0 where the neighbour touches or overlaps it.
+    Each laid segment is a band one tow width across (as `_layers` covers). At its start, middle and end
+    (the stations), each edge's line across the fibre is followed outwards to the first other band it
+    enters (not the same pass of the same tow): that distance is the gap there, 0 where the neighbour
+    touches or overlaps it.
     Where the edge lies strictly inside another band, the line back inwards to where it leaves that band
     is the overlap there (at most one tow width). A gap counts only if its line stays inside the ply's
     surface (its midpoint inside the boundary and at least half its length from the boundary and the
@@ -372,18 +373,19 @@ def _edge_widths(
         return 0.0, None, 0.0, None
     c = np.cross(seg["n"], seg["d"])
     mid = seg["a"] + 0.5 * seg["length"][:, None] * seg["d"]
-    src = np.r_[np.arange(m), np.arange(m)]
-    u = np.r_[np.ones(m), -np.ones(m)][:, None] * c[src]  # outwards from each edge
-    e = mid[src] + 0.5 * w * u
+    # Stations at each segment's start, middle and end, on both edges: 6 per segment.
+    src = np.tile(np.arange(m), 6)
+    along = np.repeat(np.tile([0.0, 0.5, 1.0], 2), m) * seg["length"][src]
+    u = np.repeat([1.0, 1.0, 1.0, -1.0, -1.0, -1.0], m)[:, None] * c[src]  # outwards from each edge
+    e = seg["a"][src] + along[:, None] * seg["d"][src] + 0.5 * w * u
     turn = np.minimum(seg["turn"], 0.5)
     wedge = 0.5 * w * np.tan(turn) + 1e-12
     radius = float(np.hypot(0.5 * seg["length"].max() + wedge.max(), 0.5 * w)) + w + 1e-9
-    found = cKDTree(mid).query(e, k=min(m, 32), distance_upper_bound=radius)
-    dist, j = np.asarray(found[0]), np.asarray(found[1])
-    if dist.ndim == 1:
-        dist, j = dist[:, None], j[:, None]
-    rows, cols = np.nonzero(np.isfinite(dist))
-    jv, iv = j[rows, cols], src[rows]
+    # Every band within reach (not the k nearest: a tow's own segments would crowd out its neighbours).
+    near = cKDTree(mid).query_ball_point(e, radius, return_sorted=False)
+    rows = np.repeat(np.arange(6 * m), [len(x) for x in near])
+    jv = np.fromiter((k for x in near for k in x), np.int64, count=len(rows))
+    iv = src[rows]
     key = path.course[seg["point"]] * (path.tows + 1) + seg["tow"]
     arc = path.arc_length[seg["point"]]
     same = (key[jv] == key[iv]) & (np.abs(arc[jv] - arc[iv]) <= 2 * w)
@@ -398,11 +400,11 @@ def _edge_widths(
     b_in, b_out = _slab(beta, ub, -0.5 * w, 0.5 * w)
     t_in, t_out = np.maximum(a_in, b_in), np.minimum(a_out, b_out)
     hit = (t_in <= t_out) & (t_out > 1e-12) & (t_in <= w)
-    gap = np.full(2 * m, np.inf)
+    gap = np.full(6 * m, np.inf)
     np.minimum.at(gap, rows[hit], np.maximum(t_in[hit], 0.0))
     inside = (alpha > lo_a) & (alpha < hi_a) & (np.abs(beta) < 0.5 * w - 1e-9)
     back_a, back_b = _slab(alpha, -ua, lo_a, hi_a)[1], _slab(beta, -ub, -0.5 * w, 0.5 * w)[1]
-    over = np.zeros(2 * m)
+    over = np.zeros(6 * m)
     np.maximum.at(over, rows[inside], np.minimum(np.minimum(back_a, back_b)[inside], w))
     seen = np.isfinite(gap)
     g_at = e[seen] + 0.5 * gap[seen, None] * u[seen]
