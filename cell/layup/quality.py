@@ -14,9 +14,12 @@ Everything is measured on the laid tows, not on the course bands:
   whose line stays inside the ply's surface count, so a gap is only ever between tows or courses that
   are neighbours, never across a laid region or past a boundary. Regions wider than that are read from
   the samples too: the diameter of the largest disk inside the uncovered (doubly covered) samples,
-  bounded by the other samples and the ply's boundary and surface edge, less one sample spacing; that
-  reading counts only above two spacings (half a tow width at the default spacing), where the grid
-  resolves it. No verdict at a tolerance below that hinges on the sampling grid.
+  bounded by the other samples and the ply's boundary and surface edge, less one sample spacing. A region
+  one or two samples across reads one spacing whatever its width, so that reading counts only above 1.5
+  spacings, where it is at least 1.83 spacings and the region at least two wide: 1.6 mm for 1/8 in tows
+  at the default spacing, twice the default 0.76 mm tolerances, so no verdict there hinges on the grid.
+  Not measured exactly: a gap between a tow and the ply's boundary or the surface's edge narrower than
+  about three spacings (the grid's reading is dropped and no tow edge sees it).
 - **Material outside the boundary**: covered samples outside the ply boundary, plus tow width that hangs
   past the edge of the layup surface.
 - **Steering, per tow.** The geodesic curvature of both edges of every laid tow; the inner (tighter)
@@ -530,10 +533,12 @@ def tow_quality(
         o, o_at = _widest(over, inside & (strict < 2), pts, edge, sh.spacing)
         idx = np.flatnonzero(path.ply == ply)
         eg, eg_at, eo, eo_at = _edge_widths(_segments(path, lines, idx), path, mandrel, rule, sh.spacing)
-        # The grid's reading counts only where it resolves the region (more than two spacings across).
-        if g <= 2 * sh.spacing or eg > g:
+        # The grid's reading counts only where it resolves the region: a region one or two samples across
+        # (up to three spacings wide) reads one spacing, whatever its width; one that reads more (1.83
+        # spacings at least) is two spacings wide at least.
+        if g <= 1.5 * sh.spacing or eg > g:
             g, g_at = eg, eg_at
-        if o <= 2 * sh.spacing or eo > o:
+        if o <= 1.5 * sh.spacing or eo > o:
             o, o_at = eo, eo_at
         off_edge = _off_edge_area(mandrel, path, tow_lines, int(ply), rule)
         total = float(area[inside].sum())
