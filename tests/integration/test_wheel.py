@@ -106,7 +106,7 @@ def test_named_run_scenarios_and_scene_work_from_an_empty_folder(
     assert [line.split()[0] for line in listed.stdout.splitlines()] == bundled
 
     # The plate passes every machine and process check, so its run exits 0, and it is the quick one that the
-    # commands below work on; `cell run bowl` (valid too) is one of them (COMMANDS["run"]).
+    # commands below work on; `cell run bowl` (exit 1: its gaps and overlaps at the tow cuts) is one of them.
     run = _run([cell, "run", "plane", "--out", "R"], work, env)
     assert run.returncode == 0, run.stderr
     summary = json.loads((work / "R" / "summary.json").read_text())
@@ -126,7 +126,7 @@ def test_named_run_scenarios_and_scene_work_from_an_empty_folder(
 #: where `cell run plane --out R` has run. Each is (arguments, expected exit code, a file it must write).
 COMMANDS: dict[str, list[tuple[list[str], int, str | None]]] = {
     "run": [
-        (["run", "bowl", "--out", "B"], 0, "B/summary.json"),
+        (["run", "bowl", "--out", "B"], 1, "B/summary.json"),
         (["run", "bowl_paper", "--out", "BP"], 1, "BP/summary.json"),
     ],
     "scenarios": [(["scenarios"], 0, None)],
@@ -177,10 +177,12 @@ def test_every_readme_command_works_from_the_wheel(
             assert "Traceback" not in proc.stderr, (name, proc.stderr[-2000:])
             if written is not None:
                 assert (plate_run / written).is_file(), (name, written)
-    # The bundled bowl passes every check; the paper's program on it is laid (every machine check passes),
-    # but its latitude circles fail the process checks, which is why its run exits 1 (scenarios/README.md).
+    # The bundled bowl is laid (every machine check passes) but its gaps and overlaps at the tow cuts are
+    # wider than 0.76 mm; the paper's program on it is laid too, but its latitude circles fail the process
+    # checks; both runs exit 1 (scenarios/README.md, "What the bundled scenarios fail").
     bowl = json.loads((plate_run / "B" / "summary.json").read_text())
-    assert bowl["valid"] is True and bowl["failed_checks"] == []
+    assert bowl["mechanical_valid"] is True and bowl["valid"] is False
+    assert {c["check"] for c in bowl["failed_checks"]} == {"max_gap", "max_overlap"}
     paper = json.loads((plate_run / "BP" / "summary.json").read_text())
     assert paper["mechanical_valid"] is True and paper["valid"] is False
     assert paper["failed_checks"] and all(c["check"] in paper["checks"] for c in paper["failed_checks"])
