@@ -514,7 +514,9 @@ def tow_quality(
         report: The tow planner's report (adds, cuts, minimum-length events); None recounts the adds and
             cuts from ``path.tow_on`` and reports no minimum-length events.
         roller_compliance: The largest roller gap the roller closes [m].
-        spacing: Surface sample spacing [m] (default a quarter of the tow width).
+        spacing: Surface sample spacing [m] (default a quarter of the tow width) of the coverage and the
+            areas, and of the widths of regions wider than about two spacings; the widths between tows
+            are exact whatever it is.
     """
     tow_lines = towlines.path_lines(mandrel, path)  # every tow's edges and centres, once
     lines = tow_lines.centres
