@@ -40,8 +40,9 @@ def bowl_run(tmp_path_factory) -> Path:
 #: scenarios fail"). An empty set: the layup is valid and `cell run` exits 0.
 PROCESS_FAILURES = {
     # The paper's program: dome circles steer at centimetres, the rigid roller stands 6.1 mm off the dome,
-    # the top circle's band laps over itself at the pole, and the flange's outermost tow is cut at the rim.
-    "bowl_paper": {"coverage", "max_overlap", "steering", "roller_conformity"},
+    # the top circle's band laps over itself at the pole and leaves the pole itself bare inside its inner
+    # tow, and the flange's outermost tow is cut at the rim.
+    "bowl_paper": {"coverage", "max_gap", "max_overlap", "steering", "roller_conformity"},
     # The bowl as an AFP engineer lays it (geodesic dome ply to a polar opening, radial flange ply, the
     # corner and the cap left to hand-laid patches): its single-tow courses lap their neighbours by
     # (1 - r) w / 2 before each cut and leave up to r w after it, both past 0.76 mm at any rule r.
