@@ -79,13 +79,11 @@ def collisions(
         skip: (ngeom, ngeom) bool pairs to leave out; default `cell.sim.roller.compaction_pairs(model)`.
     """
     skip = roller.compaction_pairs(model) if skip is None else skip
-    out = []
-    for i in range(data.ncon):
-        c = data.contact[i]
-        if skip[c.geom[0], c.geom[1]]:
-            continue
-        out.append((geom_label(model, c.geom[0]), geom_label(model, c.geom[1]), float(c.dist)))
-    return out
+    geom, dist = data.contact.geom, data.contact.dist
+    return [
+        (geom_label(model, geom[i, 0]), geom_label(model, geom[i, 1]), float(dist[i]))
+        for i in np.flatnonzero(~skip[geom[:, 0], geom[:, 1]])
+    ]
 
 
 def geom_label(model: mujoco.MjModel, geom: int) -> str:

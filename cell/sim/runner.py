@@ -302,19 +302,13 @@ def run(
 
 
 def _record_contacts(model: mujoco.MjModel, data: mujoco.MjData, skip: np.ndarray, seen: dict) -> int:
-    """Add every contact that is not the roller pressing on the mandrel to `seen` as a collision; return
-    the number of pressing contacts."""
-    geom = data.contact.geom
-    hit = ~skip[geom[:, 0], geom[:, 1]]
-    pressing = int(len(hit) - hit.sum())
-    if not hit.any():
-        return pressing
-    for i in np.flatnonzero(hit):
-        g1, g2 = geom[i]
-        dist = float(data.contact.dist[i])
-        entry = seen.setdefault((checks.geom_label(model, g1), checks.geom_label(model, g2)), [data.time, dist])
+    """Add every contact that is not the roller pressing on the mandrel (`checks.collisions`) to `seen` as a
+    collision; return the number of pressing contacts."""
+    hits = checks.collisions(model, data, skip)
+    for g1, g2, dist in hits:
+        entry = seen.setdefault((g1, g2), [data.time, dist])
         entry[1] = min(entry[1], dist)
-    return pressing
+    return data.ncon - len(hits)
 
 
 def stage_inertia(cell: Workcell) -> float:

@@ -404,7 +404,8 @@ def force_capacity(cell: Workcell, q_arm: np.ndarray, force: float | np.ndarray)
     model = cell.model
     jid = model.actuator_trnid[cell.actuators[:6], 0]
     tau = np.where(model.jnt_actfrclimited[jid], model.jnt_actfrcrange[jid, 1], np.inf)
-    cap = compaction.capacity(compaction.arm_load(cell, q_arm), tau, force)
+    load = compaction.arm_load(cell, q_arm)
+    cap = compaction.capacity(load, tau, force)
     set_force = float(np.max(force, initial=0.0))
     if not len(cap.force_max):
         return ForceCapacity(set_force, None, float("inf"), None, True)
@@ -413,7 +414,7 @@ def force_capacity(cell: Workcell, q_arm: np.ndarray, force: float | np.ndarray)
     ok = bool(cap.margin > 0.0)
     reason = ""
     if not ok and least < 0.0:
-        g = float(compaction.arm_load(cell, q_arm[cap.worst : cap.worst + 1]).gravity[0, int(cap.joint[cap.worst])])
+        g = float(load.gravity[cap.worst, int(cap.joint[cap.worst])])
         reason = (
             f"the arm cannot hold itself at {joint}: its gravity torque {abs(g):.4g} N m exceeds its force range "
             f"{tau[int(cap.joint[cap.worst])]:.4g} N m (pressing pose {cap.worst}); not simulated"
@@ -706,8 +707,8 @@ def _compaction_arrays(log: runner.RunLog) -> dict[str, Any]:
         "force_set_n": log.force_set,
         "press": log.press,
         "q_press": log.q_press,
+        "segment_laid": log.segment_laid,
     }
-    out["segment_laid"] = log.segment_laid
     return {k: v for k, v in out.items() if v is not None}
 
 

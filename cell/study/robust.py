@@ -19,7 +19,7 @@ from pathlib import Path
 from cell.errors import ConfigError, PhysicsError
 from cell.sim import perturb
 from cell.sim.workcell import Workcell, compile_cell
-from cell.study import budget, pipeline
+from cell.study import pipeline
 from cell.study.pipeline import Outcome
 from cell.study.scenario import Scenario, Tolerances
 
@@ -168,14 +168,7 @@ def check_models(n: int, scenario: Scenario) -> int:
     """
     if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_MODELS:
         raise ConfigError(None, "--perturb", n, f"an integer in 1 .. {MAX_MODELS} (perturbed models)")
-    est = budget.estimate(
-        scenario.mandrel,
-        scenario.layup,
-        speed=scenario.program.speed,
-        timestep=scenario.timestep,
-        control_dt=scenario.program.control_dt,
-        settle=scenario.simulation.settle,
-    )
+    est = scenario.work()
     if (n + 1) * est.steps > scenario.budget.max_steps:
         most = max(0, scenario.budget.max_steps // max(est.steps, 1) - 1)
         raise ConfigError(

@@ -26,7 +26,7 @@ from cell.sim.compaction import ForceSettings
 from cell.sim.runner import SimSettings
 from cell.sim.workcell import DEFAULT_ARM_BASE, Layout, arm_facing_platform
 from cell.study import budget
-from cell.study.budget import Budget
+from cell.study.budget import Budget, Estimate
 
 
 @dataclass(frozen=True)
@@ -95,6 +95,17 @@ class Scenario:
     external_speed: np.ndarray | None = None  # layup speed at each point of `external`, (M,) [m/s]
     perturb_bounds: perturb.Bounds = field(default_factory=perturb.Bounds)  # `cell run --perturb N`: [perturb]
     process: ForceSettings = field(default_factory=ForceSettings)
+
+    def work(self) -> Estimate:
+        """The estimated work of planning, checking and simulating this scenario (`cell.study.budget`)."""
+        return budget.estimate(
+            self.mandrel,
+            self.layup,
+            speed=self.program.speed,
+            timestep=self.timestep,
+            control_dt=self.program.control_dt,
+            settle=self.simulation.settle,
+        )
 
 
 #: Files a results folder (`cell run`) or an export (`cell export`) writes beside the scenario copy: an
@@ -356,16 +367,7 @@ def load(path: str | Path, mode: str | None = None, *, simulate: bool = True) ->
     )
     t.done()
     top.done()
-    est = budget.estimate(
-        mandrel,
-        layup,
-        speed=program.speed,
-        timestep=timestep,
-        control_dt=program.control_dt,
-        settle=sim.settle,
-    )
-    budget.check(est, limits, f, simulate=simulate)
-    return Scenario(
+    sc = Scenario(
         file=path,
         name=name,
         mandrel=mandrel,
@@ -385,3 +387,5 @@ def load(path: str | Path, mode: str | None = None, *, simulate: bool = True) ->
         perturb_bounds=bounds,
         process=process,
     )
+    budget.check(sc.work(), limits, f, simulate=simulate)
+    return sc

@@ -11,7 +11,7 @@ import pytest
 from cell.errors import ConfigError
 from cell.resources import scenarios_path
 from cell.sim import perturb
-from cell.study import budget, robust, scenario
+from cell.study import robust, scenario
 from cell.study.scenario import Tolerances
 
 TOL = Tolerances()  # limits: normal 0.5 deg, tracking and contact 0.1 mm, chain 0.01 mm
@@ -174,14 +174,7 @@ def test_a_bad_perturb_key_is_one_config_error_naming_it(tmp_path, line):
 
 def test_n_models_must_fit_the_step_budget(tmp_path):
     sc = scenario.load(scenarios_path() / "plane.toml")
-    est = budget.estimate(
-        sc.mandrel,
-        sc.layup,
-        speed=sc.program.speed,
-        timestep=sc.timestep,
-        control_dt=sc.program.control_dt,
-        settle=sc.simulation.settle,
-    )
+    est = sc.work()
     f = tmp_path / "plane.toml"
     f.write_text((scenarios_path() / "plane.toml").read_text() + f"\n[budget]\nmax_steps = {3 * est.steps}\n")
     tight = scenario.load(f)
