@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from cell.errors import ConfigError, PhysicsError
@@ -110,17 +110,7 @@ class Row:
     failed_models: tuple[int, ...]
 
     def as_dict(self) -> dict[str, object]:
-        return {
-            "check": self.check,
-            "unit": self.unit,
-            "limit": self.limit,
-            "nominal": self.nominal,
-            "nominal_ok": self.nominal_ok,
-            "worst": self.worst,
-            "worst_model": self.worst_model,
-            "worst_ok": self.worst_ok,
-            "failed_models": list(self.failed_models),
-        }
+        return {**asdict(self), "failed_models": list(self.failed_models)}
 
 
 @dataclass(frozen=True)
