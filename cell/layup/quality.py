@@ -213,6 +213,8 @@ class Sheet:
         layers: (N,) tow layers covering the sample (inclusive of the tow edges).
         strict: (N,) layers strictly inside the tows (for overlaps: touching tows do not overlap).
         spacing: The sample spacing [m].
+        segments: Per ply, the laid tow segments the layers were counted from (`_segments`), for the
+            widths between tows (`_edge_widths`).
     """
 
     samples: np.ndarray
@@ -222,6 +224,7 @@ class Sheet:
     layers: np.ndarray
     strict: np.ndarray
     spacing: float = 0.0
+    segments: dict[int, dict[str, np.ndarray]] = field(default_factory=dict)
 
 
 def _segments(path: ToolPath, lines: np.ndarray, sel: np.ndarray) -> dict[str, np.ndarray]:
@@ -480,11 +483,13 @@ def sheet(mandrel: Mandrel, path: ToolPath, lines: np.ndarray, spacing: float | 
         samples = _thin(samples, spacing)
     rules = path.rules or (PlyRules(),) * max(1, len(path.ply_angles))
     out: dict[str, list[np.ndarray]] = {k: [] for k in ("samples", "ply", "area", "inside", "layers", "strict")}
+    segments: dict[int, dict[str, np.ndarray]] = {}
     for ply in _plies(path):
         idx = np.flatnonzero(path.ply == ply)
         rule = rules[min(int(ply), len(rules) - 1)]
         inside = _ply_surface(mandrel, path, idx, samples, rule)
-        layers, strict = _layers(_segments(path, lines, idx), path, samples.point, samples.normal, w)
+        seg = segments[int(ply)] = _segments(path, lines, idx)
+        layers, strict = _layers(seg, path, samples.point, samples.normal, w)
         keep = inside | (layers > 0)
         out["samples"].append(samples.point[keep])
         out["ply"].append(np.full(int(keep.sum()), int(ply)))
@@ -494,9 +499,11 @@ def sheet(mandrel: Mandrel, path: ToolPath, lines: np.ndarray, spacing: float | 
         out["strict"].append(strict[keep])
     if not out["samples"]:
         none = np.zeros(0, int)
-        return Sheet(np.zeros((0, 3)), none, np.zeros(0, float), np.zeros(0, bool), none.copy(), none.copy(), spacing)
+        return Sheet(
+            np.zeros((0, 3)), none, np.zeros(0, float), np.zeros(0, bool), none.copy(), none.copy(), spacing, segments
+        )
     c = {k: np.concatenate(v) for k, v in out.items()}
-    return Sheet(c["samples"], c["ply"], c["area"], c["inside"], c["layers"], c["strict"], spacing=spacing)
+    return Sheet(c["samples"], c["ply"], c["area"], c["inside"], c["layers"], c["strict"], spacing, segments)
 
 
 def tow_quality(
@@ -533,8 +540,7 @@ def tow_quality(
         edge = _edge_distance(mandrel, pts, rule, sh.spacing)
         g, g_at = _widest(gap, inside & (layers > 0), pts, edge, sh.spacing)
         o, o_at = _widest(over, inside & (strict < 2), pts, edge, sh.spacing)
-        idx = np.flatnonzero(path.ply == ply)
-        eg, eg_at, eo, eo_at = _edge_widths(_segments(path, lines, idx), path, mandrel, rule, sh.spacing)
+        eg, eg_at, eo, eo_at = _edge_widths(sh.segments[int(ply)], path, mandrel, rule, sh.spacing)
         # The grid's reading counts only where it resolves the region: a region one or two samples across
         # (up to three spacings wide) reads one spacing, whatever its width; one that reads more (1.83
         # spacings at least) is two spacings wide at least.
