@@ -15,10 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from cell.layup.paths import ToolPath
-
-#: The point fields of a `ToolPath`, (M, ...) each.
-_FIELDS = ("points", "frames", "arc_length", "course", "ply", "stage_angle", "motion", "nominal", "tow_on")
+from cell.layup.paths import POINT_FIELDS, ToolPath
 
 
 def trim(path: ToolPath) -> ToolPath:
@@ -42,6 +39,6 @@ def trim(path: ToolPath) -> ToolPath:
         rows = sel[a : b + 1]
         keep[rows] = True
         arc[rows] -= arc[rows[0]]
-    fields: dict[str, Any] = {name: np.asarray(getattr(path, name))[keep] for name in _FIELDS}
+    fields: dict[str, Any] = {name: np.asarray(getattr(path, name))[keep] for name in (*POINT_FIELDS, "tow_on")}
     fields["arc_length"] = arc[keep]
     return replace(path, **fields)

@@ -59,6 +59,10 @@ PATTERNS: dict[str, tuple[str, ...]] = {
 # ---------------------------------------------------------------------------------------------------------
 # The program
 # ---------------------------------------------------------------------------------------------------------
+#: The per-point arrays of a `ToolPath`, (M, ...) each, besides its per-tow states ``tow_on`` (M, T).
+POINT_FIELDS = ("points", "frames", "arc_length", "course", "ply", "stage_angle", "motion", "nominal")
+
+
 @dataclass(frozen=True, eq=False)
 class ToolPath:
     """A layup program: M points in the mandrel frame, grouped into courses and plies.
@@ -264,10 +268,7 @@ class ToolPath:
         if path.suffix == ".npz":
             with np.load(path) as z:
                 meta = json.loads(str(z["meta"]))
-                arrays = {
-                    k: z[k]
-                    for k in ("points", "frames", "arc_length", "course", "ply", "stage_angle", "motion", "nominal")
-                }
+                arrays = {k: z[k] for k in POINT_FIELDS}
                 if "tow_on" in z:
                     arrays["tow_on"] = z["tow_on"]
         elif path.suffix == ".csv":
@@ -1893,6 +1894,7 @@ def quality(path: ToolPath, mandrel: Mandrel, sample_spacing: float | None = Non
 
 __all__ = [
     "LAYUP_KEYS",
+    "POINT_FIELDS",
     "PATTERNS",
     "Layup",
     "Motion",
