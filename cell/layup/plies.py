@@ -135,15 +135,10 @@ class PlyRules:
     def rings(self) -> shapely.Geometry | None:
         """The edges of the ply's region in the mandrel's x-y: its boundary's and its holes' rings (None:
         no boundary and no hole)."""
-        poly = self.polygon()
-        if poly is None:
-            return None
-        edges = shapely.boundary(poly)
-        if self.boundary is None:  # the 20 m square is no edge of the ply
+        if self.boundary is None:  # the holes' rings only: the 20 m square of `polygon` is no edge of the ply
             cut = self.cutouts()
-            assert cut is not None
-            edges = shapely.boundary(cut)
-        return edges
+            return None if cut is None else shapely.boundary(cut)
+        return shapely.boundary(self.polygon())
 
     def inside(self, xy: np.ndarray) -> np.ndarray:
         """(N,) the points xy (N, 2) [m] lie in the ply's region (all of them without boundary and holes)."""
