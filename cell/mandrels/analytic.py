@@ -10,7 +10,14 @@ import numpy as np
 import trimesh
 
 from cell.errors import ConfigError, ModelError
-from cell.mandrels.base import ON_SURFACE, Mandrel, add_geom_pair, add_mesh_asset
+from cell.mandrels.base import (
+    ON_SURFACE,
+    Mandrel,
+    add_collision_geom,
+    add_geom_pair,
+    add_mesh_asset,
+    add_visual_geom,
+)
 from cell.mandrels.meshing import chain_edges, fan_faces, grid_faces, make_solid, orient_outward, strip_faces
 from cell.mandrels.patches import AnnulusPatch, CylinderPatch, Patch, RectPatch, SpherePatch
 from cell.math import as_batch
@@ -186,11 +193,10 @@ class Bowl(Mandrel):
             pos=[0.0, 0.0, self.thickness / 2],
         )
         add_mesh_asset(child, "mandrel_dome", self.dome_mesh(resolution=min(0.003, self.radius / 8)))
-        dome = add_geom_pair(body, "dome", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="mandrel_dome")
-        dome.type = mujoco.mjtGeom.mjGEOM_SPHERE
-        dome.meshname = ""
-        dome.size = [self.radius, 0.0, 0.0]
-        dome.pos = list(self.centre)
+        add_visual_geom(body, "dome", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="mandrel_dome")
+        add_collision_geom(
+            body, "dome", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[self.radius, 0.0, 0.0], pos=list(self.centre)
+        )
 
 
 #: Azimuths of the Y-shape's branches A, B, C about z [rad].
