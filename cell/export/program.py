@@ -22,7 +22,6 @@ from cell.errors import ConfigError
 from cell.layup.paths import ToolPath
 from cell.planning.decompose import Settings
 from cell.planning.program import JOINTS, Program, planned_rel
-from cell.sim import compaction
 from cell.sim.workcell import Workcell, compile_cell
 from cell.study import pipeline, scenario
 from cell.study.scenario import Scenario
@@ -177,7 +176,7 @@ def from_results(folder: Path) -> tuple[Exported, Context]:
     path = ToolPath.load(folder / "path.npz")
     cell = compile_cell(pipeline.cell_config(sc))
     # The run's program holds still at each course's ends while the force ramps (`cell.sim.compaction`).
-    program, _ = compaction.with_presses(pipeline.program_of(sc, path, cell.chain), sc.process.ramp)
+    program, _ = pipeline.pressed_program(sc, path, cell.chain)
     with np.load(folder / "log.npz") as z:
         log = {k: z[k] for k in ("t", "q_target", "rel_pos", "rel_quat", "tow_on", "course", "layup")}
     k = len(program.q)

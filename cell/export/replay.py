@@ -24,7 +24,7 @@ from cell.layup import tows
 from cell.layup.paths import ToolPath
 from cell.math import se3
 from cell.planning.program import JOINTS
-from cell.sim import checks, compaction
+from cell.sim import checks
 from cell.sim.workcell import Workcell, compile_cell
 from cell.study import pipeline, scenario
 
@@ -142,7 +142,7 @@ def replay(folder: Path, progress: Callable[[float], None] | None = None) -> Rep
     program = to_program(exported, cell, sc.decomposition)
     # The force law presses as in the run: the press levels follow the program's courses and the
     # scenario's force ramp (`program.json` setpoints).
-    _, press = compaction.with_presses(pipeline.program_of(sc, path, cell.chain), sc.process.ramp)
+    _, press = pipeline.pressed_program(sc, path, cell.chain)
     log = pipeline.simulate(sc, cell, path, program, press, progress)
     settle = len(log.t) - exported.rows
     log = replace(log, tow_on=np.vstack([exported.tow_io, np.zeros((settle, exported.tows), bool)]))

@@ -269,6 +269,13 @@ def program_of(scenario: Scenario, path: paths.ToolPath, chain: Chain) -> Progra
     return build(courses_of(path), chain, scenario.decomposition, scenario.program, speed)
 
 
+def pressed_program(scenario: Scenario, path: paths.ToolPath, chain: Chain) -> tuple[Program, np.ndarray]:
+    """The program `cell run` simulates for a path, from its results (`cell export`, `cell replay`):
+    `program_of` with the still holds at each course's ends in which the force ramps
+    (`compaction.with_presses`), and its press levels."""
+    return compaction.with_presses(program_of(scenario, path, chain), scenario.process.ramp)
+
+
 def plan_path(scenario: Scenario) -> paths.ToolPath:
     """The tow-level program of a scenario (`cell run` and `cell plan`).
 
