@@ -141,12 +141,14 @@ def add_to_head(head: mujoco.MjSpec, roller: Roller, axle: np.ndarray) -> None:
         )
         if i == roller.segments // 2:
             seg.add_site(name=CONTACT_SITE, pos=(0.0, -y, roller.radius), group=4, size=(0.002, 0.0, 0.0))
-        # The touch sensor's volume: the segment's half towards the part, and 1 mm beyond its rim.
+        # The touch sensor's volume: the segment's half towards the part, 1 mm beyond its rim and its ends.
+        # A touch sensor counts only its own body's contacts, so the volume may overlap the neighbours';
+        # it must hold a contact at the very end of the segment, where a flat part's contact point jumps.
         seg.add_site(
             name=f"{PREFIX}{i}",
             type=mujoco.mjtGeom.mjGEOM_BOX,
             pos=(0.0, 0.0, 0.5 * roller.radius + 5e-4),
-            size=(roller.radius + 1e-3, half + 1e-4, 0.5 * roller.radius + 5e-4),
+            size=(roller.radius + 1e-3, half + 1e-3, 0.5 * roller.radius + 5e-4),
             group=4,
         )
 
