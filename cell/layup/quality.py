@@ -359,6 +359,10 @@ def _slab(p: np.ndarray, v: np.ndarray, lo: np.ndarray | float, hi: np.ndarray |
     return t_in, t_out
 
 
+#: Gap and overlap widths at or below this are none [m]: the edges' rounding, far below any tolerance.
+WIDTH_RESOLUTION = 1e-9
+
+
 def _edge_widths(
     seg: dict[str, np.ndarray], path: ToolPath, mandrel: Mandrel, rule: PlyRules, spacing: float
 ) -> tuple[float, np.ndarray | None, float, np.ndarray | None]:
@@ -418,7 +422,10 @@ def _edge_widths(
     fits = rule.inside(g_at[:, :2]) & (room >= 0.5 * gap[seen] - 1e-9) if len(g_at) else np.zeros(0, bool)
     g_all, g_pts = gap[seen][fits], g_at[fits]
     o_ok = (over > 0) & rule.inside(e[:, :2])
-    ig = int(np.argmax(g_all)) if len(g_all) else -1
+    # Widths within rounding of 0 (edges that meet, read 1e-17 m apart) are none: they have no place.
+    g_ok = g_all > WIDTH_RESOLUTION
+    o_ok &= over > WIDTH_RESOLUTION
+    ig = int(np.argmax(np.where(g_ok, g_all, 0.0))) if g_ok.any() else -1
     io = int(np.argmax(np.where(o_ok, over, 0.0)))
     return (
         float(g_all[ig]) if ig >= 0 else 0.0,
@@ -444,7 +451,10 @@ def _where(path: ToolPath, lines: np.ndarray, point: np.ndarray) -> Where | None
     flat = lines.reshape(-1, 3)
     if len(flat) == 0:
         return None
-    i = int(np.argmin(np.linalg.norm(flat - point, axis=1)))
+    dist = np.linalg.norm(flat - point, axis=1)
+    # Of places equally near (a gap's centre midway between two courses), the first in program order, to
+    # well within the path's precision: a path read back from a file names the same place.
+    i = int(np.flatnonzero(dist <= dist.min() + 1e-9)[0])
     p, k = divmod(i, path.tows)
     return Where(int(path.course[p]), int(k), float(path.arc_length[p]))
 

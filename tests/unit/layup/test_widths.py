@@ -8,7 +8,7 @@ import pytest
 
 from cell.layup.paths import ToolPath
 from cell.layup.plies import PlyRules
-from cell.layup.quality import tow_quality
+from cell.layup.quality import _where, tow_quality
 from cell.mandrels import Plate
 
 PLATE = Plate(length=0.1, width=0.1, thickness=0.01)
@@ -92,3 +92,16 @@ def test_converging_tows_read_the_analytic_overlap_at_the_cut(deg: float) -> Non
     b = start + np.linspace(0.0, length, 401)[:, None] * d
     q = tow_quality(PLATE, _courses([(a, np.array([1.0, 0.0])), (b, d)], w), spacing=w / 8)
     assert q.max_overlap == pytest.approx((w / 2 - p_y) / np.cos(th), abs=0.02e-3)
+
+
+def test_a_place_midway_between_two_courses_keeps_its_name_when_a_course_moves_by_rounding() -> None:
+    """The widest gap's place is the nearest program place; of two equally near (the gap's centre midway
+    between two courses) it is the first, also when a course read back from a file moved by a rounding."""
+    x = np.linspace(-0.03, 0.03, 7)
+    d = np.array([1.0, 0.0])
+    for shift in (0.0, -1e-15, 1e-15):
+        path = _courses(
+            [(np.column_stack([x, 0 * x - 0.01]), d), (np.column_stack([x, 0 * x + 0.01 + shift]), d)], INCH / 8
+        )
+        where = _where(path, path.points[:, None, :], np.array([0.0, 0.0, PLATE.thickness]))
+        assert where is not None and (where.course, where.tow, where.arc) == (0, 0, pytest.approx(0.03))
