@@ -211,10 +211,13 @@ class Outcome:
     Attributes:
         scenario: The parsed scenario.
         path: The planned tool path.
-        program: The decomposed, timed program.
+        program: The decomposed, timed program as simulated: with the still holds at each course's ends in
+            which the force ramps (`compaction.with_presses`) when it is executable.
         log: The simulation log (None when the program is not executable and nothing was simulated).
         geometric: Roller checks on every logged step.
         summary: The verdict (`summary.json` is its `as_dict`).
+        planned: The program as planned, before those holds: what `execute(planned=...)` takes to run it
+            again (`cell.study.robust`); None for a program read back from an export.
     """
 
     scenario: Scenario
@@ -223,6 +226,7 @@ class Outcome:
     log: runner.RunLog | None
     geometric: checks.GeometricChecks | None
     summary: Summary
+    planned: Program | None = None
 
 
 def courses_of(path: paths.ToolPath) -> list[Course]:
@@ -321,6 +325,7 @@ def execute(
     controller still knows only the planned cell: `cell.study.robust`)."""
     wall0 = time.perf_counter()
     path, program, cell = planned if planned is not None else plan(scenario)
+    as_planned = program
     log = geo = None
     near: list[tuple[str, str, float, float]] = []
     # --- compaction: force ramps at each course's ends, and the arm's force capacity before simulating ---
@@ -341,7 +346,7 @@ def execute(
             simulated, log.qpos, log.t, scenario.tolerances.min_clearance, roller.compaction_pairs(simulated)
         )
     summary = summarize(scenario, path, program, log, geo, time.perf_counter() - wall0, near, cap)
-    return Outcome(scenario, path, program, log, geo, summary)
+    return Outcome(scenario, path, program, log, geo, summary, as_planned)
 
 
 def simulate(

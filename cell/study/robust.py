@@ -197,8 +197,11 @@ def run(
         cell: The nominal cell the program was planned on (default: compiled again from the scenario,
             which gives the same model).
     """
-    scenario, program, nominal = outcome.scenario, outcome.program, outcome.summary
+    scenario, program, nominal = outcome.scenario, outcome.planned, outcome.summary
     bounds = scenario.perturb_bounds
+    if program is None:
+        raise ValueError("robust.run needs a planned outcome (pipeline.execute), not a replayed export")
+    # The planned program, not the simulated one: `execute` adds the press holds to what it is given.
     if not program.valid or nominal.simulated is None:
         why = "the nominal program is not executable: nothing was simulated, on any model"
         return compare(scenario.tolerances, nominal.as_dict(), list(FIGURES), (), n, seed, bounds, why)

@@ -1,6 +1,6 @@
 """`cell run --perturb N` end to end on a coarse plate (one ply, 10 mm point spacing): the section and the
 per-model files, bit-identical figures for the same seed, the nominal summary from zero bounds, and a
-0.1 mm tool offset read back as 0.1 mm of contact or tracking error on the flat plate."""
+0.1 mm tool offset taken up by the force law (into the plate) or read back as tracking error (along it)."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ import pytest
 
 from cell.cli import main
 from cell.resources import scenarios_path
+from cell.robots import vp6242
 from cell.sim import perturb
 from cell.sim.workcell import compile_cell
 from cell.study import pipeline, robust, scenario
@@ -91,27 +92,34 @@ def test_zero_bounds_reproduce_the_nominal_summary_exactly(nominal):
     assert all(r.worst == r.nominal for r in run.rows)
 
 
-@pytest.mark.parametrize(("axis", "contact", "tracking"), [(2, -1.0, 1.0), (0, 0.0, 1.0)])
-def test_a_tool_offset_reads_as_that_much_contact_or_tracking_error_on_the_plate(nominal, axis, contact, tracking):
-    """The head shifted by 0.1 mm on the flange: along the tool's z (into the plate), every laid step's
-    contact error drops by 0.1 mm; along x (the course, in the plate's plane) it stays. The tracking error is
-    the distance to the path target, so it moves by at most 0.1 mm either way (triangle inequality), and the
-    offset along the course shows in full where the nominal error is small."""
+@pytest.mark.parametrize("axis", [2, 0])
+def test_a_tool_offset_is_taken_up_by_the_force_law_or_read_as_tracking_error(nominal, axis):
+    """The head shifted by 0.1 mm on the flange. Along the tool's z (into the plate) the force law takes it
+    up: on every laid step the arm's flange stands 0.1 mm further back along its z than in the nominal run,
+    and the roller's contact and tracking errors are the nominal ones. Along x (the course, in the plate's
+    plane) the position-controlled arm does not see it: the flange stays where it was, the contact error
+    too, and the tracking error (the distance to the path target) grows by at most 0.1 mm (triangle
+    inequality), nearly in full somewhere."""
     outcome, cell = nominal
     offset = np.zeros(3)
     offset[axis] = 1e-4
     draw = perturb.Draw(1, {}, {}, {}, {}, offset)
     shifted = pipeline.execute(
         outcome.scenario,
-        planned=(outcome.path, outcome.program, cell),
+        planned=(outcome.path, outcome.planned, cell),
         plant=perturb.plant(cell.config, draw),
     )
     lay = outcome.log.layup
+    assert len(shifted.log.t) == len(outcome.log.t)  # the same program, the same steps
+    before, after = vp6242.fk(outcome.log.q_actual[lay, :6]), vp6242.fk(shifted.log.q_actual[lay, :6])
+    moved = 1e3 * np.einsum("kji,kj->ki", before[:, :3, :3], after[:, :3, 3] - before[:, :3, 3])  # flange frame
     d_contact = shifted.geometric.contact_error_mm[lay] - outcome.geometric.contact_error_mm[lay]
-    np.testing.assert_allclose(d_contact, 0.1 * contact, atol=1e-4)  # measured: within 2e-5 mm
     d_tracking = shifted.geometric.tracking_error_mm[lay] - outcome.geometric.tracking_error_mm[lay]
-    assert np.all(np.abs(d_tracking) <= 0.1 * tracking + 2e-3)
-    worst = shifted.summary.simulated.max_contact_error_mm - outcome.summary.simulated.max_contact_error_mm
-    assert abs(worst) <= 0.1 + 2e-3
+    assert np.abs(d_contact).max() < 1e-3  # measured: 9e-5 mm
     if axis == 2:
-        assert worst == pytest.approx(0.1, abs=0.035)  # |error| grows by 0.1 mm where the error had its sign
+        assert np.abs(moved - [0.0, 0.0, -0.1]).max() < 0.01  # measured: within 0.005 mm
+        assert np.abs(d_tracking).max() < 0.01  # measured: 0.0054 mm
+        assert shifted.summary.checks == outcome.summary.checks
+    else:
+        assert np.abs(moved).max() < 0.005
+        assert np.all(d_tracking <= 0.1 + 5e-3) and d_tracking.max() >= 0.09  # measured: 0.061 to 0.102 mm
