@@ -105,11 +105,15 @@ def _run(args: argparse.Namespace) -> int:
         f"{mandrel.kind} / {program.pattern}: {q.courses} courses, {q.points} points, "
         f"course width {program.course_width * 1e3:.2f} mm -> {args.out}"
     )
+    # The per-ply table and the steering are the per-tow figures the verdict judges (`summary.json`'s
+    # tow_quality): each ply inside its boundary, every laid tow's edges; the course count per ply and the
+    # point spacing are the program's.
+    courses = {p["ply"]: p["courses"] for p in d["plies"]}
     heads = ("ply", "courses", "cover %", "gap mm2", "ovl mm2", "gap mm", "ovl mm")
     print(" ".join(f"{h:>{n}s}" for h, n in zip(heads, (4, 7, 8, 9, 9, 7, 7), strict=True)))
-    for p in d["plies"]:
+    for p in t["plies"]:
         print(
-            f"{p['ply']:4d} {p['courses']:7d} {p['coverage_pct']:8.2f} {p['gap_area_mm2']:9.1f} "
+            f"{p['ply']:4d} {courses.get(p['ply'], 0):7d} {p['coverage_pct']:8.2f} {p['gap_area_mm2']:9.1f} "
             f"{p['overlap_area_mm2']:9.1f} {_fmt(p['max_gap_mm'], '7.2f', '-')} "
             f"{_fmt(p['max_overlap_mm'], '7.2f', '-')}"
         )
@@ -119,12 +123,12 @@ def _run(args: argparse.Namespace) -> int:
         else f"{d['min_spacing_mm']:.2f}-{_fmt(d['max_spacing_mm'], '.2f')} mm"
     )
     print(
-        f"steering: min radius {_fmt(d['min_steering_radius_mm'], '.1f')} mm "
-        f"(limit {_fmt(d['steering_limit_mm'], '.0f')} mm, "
-        f"{d['steering_violations']} points over); fibre angle deviation max "
-        f"{d['max_angle_deviation_deg']:.2f} deg; spacing "
+        f"steering: min tow-edge radius {_fmt(t['min_steering_radius_mm'], '.1f')} mm "
+        f"(limit {_fmt(t['steering_limit_mm'], '.0f')} mm, "
+        f"{t['steering_violations']} points over); fibre angle deviation max "
+        f"{t['max_angle_deviation_deg']:.2f} deg; spacing "
         f"{spacing}; "
-        f"cut/restarts {d['cut_restarts']}"
+        f"cuts {t['cuts']}"
     )
     return 0
 

@@ -40,8 +40,11 @@ def check_cell_plan(name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str
     # The Y "top" scenario lays one lane along the top of each pair of branches: a band, not the surface.
     # The plate's tows are cut at its part, a 50.8 mm square in the middle of the 203.2 mm mould plate (1/16
     # of its top): the trimmed course bands cover ~14 % of the plate's top (the tows themselves cover the
-    # part: tests/unit/layup).
-    assert report["quality"]["coverage_pct"] > {"y_shape": 5, "plane": 100 / 16}.get(name, 75)
+    # part: tests/unit/layup). The bowl's plies leave out its polar cap and the ring about the flange-dome
+    # corner (a separate patch each): its courses cover 65 % of the dome, and its tows 97.9 % of the ply.
+    assert report["quality"]["coverage_pct"] > {"y_shape": 5, "plane": 100 / 16, "bowl": 60}.get(name, 75)
+    if name == "bowl":
+        assert report["tow_quality"]["coverage_pct"] > 97.5
 
 
 @pytest.mark.parametrize("name", ["plane", "bowl"])
