@@ -46,10 +46,13 @@ def test_a_convergence_cut_sits_where_the_azimuth_spacing_leaves_the_rule_free(p
         if d["decision"].startswith("tows cut where the neighbouring courses converge")
     }
     checked = 0
+    ring = sorted(dome)  # the dome's courses round the circle, the last one next to the first
     for cid, (_, rank, left, right) in rows.items():
         if rank != 0 or cid not in cuts:
             continue
-        assert {left, right} == {cid - 1, cid + 1}  # between the two neighbouring courses, one pitch away
+        k = ring.index(cid)
+        # Between the two neighbouring courses, one pitch away each side.
+        assert {left, right} == {ring[k - 1], ring[(k + 1) % n]}
         start = _theta(sc, course_level.points[sels[cid][0]])[0]
         theta = start - cuts[cid] / r  # the meridian's arc length is R dtheta
         # The neighbours, one pitch each side, stand R sin(theta) pitch apart along the circle of latitude:

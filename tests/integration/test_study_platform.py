@@ -21,7 +21,7 @@ pytest.importorskip("ray")
 STUDY = """
 name = "platform_rod"
 [base]
-scenario = "bowl"
+scenario = "bowl_paper"
 experiment = "bowl-radius"
 modes = ["still"]
 resolution_mm = 2

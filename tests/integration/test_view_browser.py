@@ -119,7 +119,9 @@ def test_report_replay_works_offline_from_file(run_dir: Path, rep: replay.Replay
     assert not errors, errors
     assert all(u.startswith(("file:", "data:")) for u in requests), requests
     assert _not_blank(first)
-    assert t0 == f"t = {rep.t[0]:.2f} s" and t1 == f"t = {rep.t[(len(rep.t) - 1) // 2]:.2f} s"
+    # The label shows the frame's time to 10 ms, rounded from the float32 time the page holds.
+    assert t0 == f"t = {rep.t[0]:.2f} s" and t1.startswith("t = ") and t1.endswith(" s")
+    assert abs(float(t1.split()[2]) - rep.t[(len(rep.t) - 1) // 2]) <= 0.005 + 1e-5
     assert _differs(first, last), "scrubbing did not change the rendered frame"
     assert paused == "play"
     assert t2 == f"t = {marker['t']:.2f} s" and rep.t[marker["frame"]] == pytest.approx(marker["t"])
