@@ -105,13 +105,14 @@ def test_named_run_scenarios_and_scene_work_from_an_empty_folder(
     bundled = sorted(p.stem for p in (CHECKOUT / "scenarios").glob("*.toml"))
     assert [line.split()[0] for line in listed.stdout.splitlines()] == bundled
 
-    # The plate passes every machine and process check, so its run exits 0, and it is the quick one that the
-    # commands below work on; `cell run bowl` (exit 1: its gaps and overlaps at the tow cuts) is one of them.
-    run = _run([cell, "run", "plane", "--out", "R"], work, env)
+    # The README's first command: the bundled bowl, laid and judged by every machine and process check
+    # (with its two explicit tolerances, scenarios/README.md "The bundled bowl"), exits 0 with its results.
+    run = _run([cell, "run", "bowl", "--out", "B"], work, env, timeout=1200)
     assert run.returncode == 0, run.stderr
-    summary = json.loads((work / "R" / "summary.json").read_text())
-    assert summary["valid"] is True
-    assert {"log.npz", "report.html", "manifest.json", "scenario.toml"} <= {p.name for p in (work / "R").iterdir()}
+    summary = json.loads((work / "B" / "summary.json").read_text())
+    assert summary["valid"] is True and summary["mechanical_valid"] is True and not summary["failed_checks"]
+    assert {"log.npz", "report.html", "manifest.json", "scenario.toml"} <= {p.name for p in (work / "B").iterdir()}
+    assert not [p for p in work.iterdir() if p.name != "B"]  # nothing half-written beside it
 
     scene = _run([cell, "scene", "bowl", "--out", "bowl.xml"], work, env)
     assert scene.returncode == 0, scene.stderr
@@ -125,10 +126,7 @@ def test_named_run_scenarios_and_scene_work_from_an_empty_folder(
 #: One cheap invocation of each command the README's "Commands" table lists, run from the wheel in a folder
 #: where `cell run plane --out R` has run. Each is (arguments, expected exit code, a file it must write).
 COMMANDS: dict[str, list[tuple[list[str], int, str | None]]] = {
-    "run": [
-        (["run", "bowl", "--out", "B"], 1, "B/summary.json"),
-        (["run", "bowl_paper", "--out", "BP"], 1, "BP/summary.json"),
-    ],
+    "run": [(["run", "bowl_paper", "--out", "BP"], 1, "BP/summary.json")],
     "scenarios": [(["scenarios"], 0, None)],
     "scene": [(["scene", "--out", "bare.xml"], 0, "bare.xml")],
     "render": [(["render", "R", "--width-px", "160", "--height-px", "120", "--speedup", "50"], 0, "R/video.mp4")],
@@ -177,12 +175,8 @@ def test_every_readme_command_works_from_the_wheel(
             assert "Traceback" not in proc.stderr, (name, proc.stderr[-2000:])
             if written is not None:
                 assert (plate_run / written).is_file(), (name, written)
-    # The bundled bowl is laid (every machine check passes) but its gaps and overlaps at the tow cuts are
-    # wider than 0.76 mm; the paper's program on it is laid too, but its latitude circles fail the process
-    # checks; both runs exit 1 (scenarios/README.md, "What the bundled scenarios fail").
-    bowl = json.loads((plate_run / "B" / "summary.json").read_text())
-    assert bowl["mechanical_valid"] is True and bowl["valid"] is False
-    assert {c["check"] for c in bowl["failed_checks"]} == {"max_gap", "max_overlap"}
+    # The paper's program on the bowl is laid (every machine check passes), but its latitude circles fail
+    # the process checks, so the run exits 1 (scenarios/README.md, "What the bundled scenarios fail").
     paper = json.loads((plate_run / "BP" / "summary.json").read_text())
     assert paper["mechanical_valid"] is True and paper["valid"] is False
     assert paper["failed_checks"] and all(c["check"] in paper["checks"] for c in paper["failed_checks"])
