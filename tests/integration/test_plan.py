@@ -12,6 +12,6 @@ from tests.unit.cli.test_plan import check_cell_plan
 pytestmark = pytest.mark.slow
 
 
-@pytest.mark.parametrize("name", ["y_shape", "mesh"])
+@pytest.mark.parametrize("name", ["y_shape", "mesh", "bowl"])
 def test_cell_plan_writes_the_program_and_its_quality(tmp_path: Path, name: str, capsys) -> None:
     check_cell_plan(name, tmp_path, capsys)

@@ -1,6 +1,6 @@
 """`cell plan`: the fibre path of a scenario and its quality, written atomically; nothing on an error.
-The bundled Y-shape and mesh scenarios, slower to plan, are checked the same way in
-`tests/integration/test_plan.py`."""
+The bundled Y-shape, mesh and bowl scenarios, slower to plan (the bowl's 302 courses: a minute), are
+checked the same way in `tests/integration/test_plan.py`."""
 
 from __future__ import annotations
 
@@ -47,9 +47,8 @@ def check_cell_plan(name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str
         assert report["tow_quality"]["coverage_pct"] > 97.5
 
 
-@pytest.mark.parametrize("name", ["plane", "bowl"])
-def test_cell_plan_writes_the_program_and_its_quality(tmp_path: Path, name: str, capsys) -> None:
-    check_cell_plan(name, tmp_path, capsys)
+def test_cell_plan_writes_the_program_and_its_quality(tmp_path: Path, capsys) -> None:
+    check_cell_plan("plane", tmp_path, capsys)
 
 
 def test_cell_plan_leaves_nothing_on_error(tmp_path) -> None:
