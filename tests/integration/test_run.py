@@ -44,9 +44,10 @@ PROCESS_FAILURES = {
     # tow, and the flange's outermost tow is cut at the rim.
     "bowl_paper": {"coverage", "max_gap", "max_overlap", "steering", "roller_conformity"},
     # The bowl as an AFP engineer lays it (geodesic dome ply to a polar opening, radial flange ply, the
-    # corner and the cap left to hand-laid patches): its single-tow courses lap their neighbours by
-    # (1 - r) w / 2 before each cut and leave up to r w after it, both past 0.76 mm at any rule r.
-    "bowl": {"max_gap", "max_overlap"},
+    # corner and the cap left to hand-laid patches): valid with its explicit tolerances (its single-tow
+    # courses lap their neighbours by (1 - r) w / 2 before each cut and leave up to r w after it, at least
+    # w / 3 = 1.06 mm at any rule r: max_gap_mm and max_overlap_mm 1.1).
+    "bowl": set(),
     "plane": set(),
     "mesh": {"coverage", "max_gap"},
     # The "top" pattern lays one band along the top of each branch: most of the surface stays bare.
