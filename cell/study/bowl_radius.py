@@ -143,7 +143,8 @@ def process_feasible(sc: scenario.Scenario, collision_stride: int = 4) -> Verdic
 
 
 def _fmt(v: object) -> str:
-    return "-" if not isinstance(v, int | float) else f"{v:.3g}"
+    """A failed figure to enough digits to differ from its limit (a lap of 1.10034 mm over 1.1 mm)."""
+    return "-" if not isinstance(v, int | float) else f"{v:.6g}"
 
 
 def _bisect(
