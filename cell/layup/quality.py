@@ -423,9 +423,8 @@ def _edge_widths(
     g_all, g_pts = gap[seen][fits], g_at[fits]
     o_ok = (over > 0) & rule.inside(e[:, :2])
     # Widths within rounding of 0 (edges that meet, read 1e-17 m apart) are none: they have no place.
-    g_ok = g_all > WIDTH_RESOLUTION
     o_ok &= over > WIDTH_RESOLUTION
-    ig = int(np.argmax(np.where(g_ok, g_all, 0.0))) if g_ok.any() else -1
+    ig = int(np.argmax(g_all)) if len(g_all) and g_all.max() > WIDTH_RESOLUTION else -1
     io = int(np.argmax(np.where(o_ok, over, 0.0)))
     return (
         float(g_all[ig]) if ig >= 0 else 0.0,
