@@ -308,21 +308,55 @@ def simulate(sc: scenario.Scenario) -> Verdict:
 
 
 def _confirm(
-    sc: scenario.Scenario, result: ModeResult, resolution: float, layout: Layout | None, tries: int = 5
+    sc: scenario.Scenario,
+    result: ModeResult,
+    resolution: float,
+    layout: Layout | None,
+    tries: int = 5,
+    coarse: float = 0.01,
+    lo: float = 0.03,
 ) -> ModeResult:
     """Step R_max down until a full simulated run of it is valid (the static search cannot see the
-    roller's tracking and normal errors)."""
+    roller's tracking and normal errors, nor a transit that presses the roller into a large part).
+
+    First `tries` radii one `resolution` step apart; if none is valid, `coarse` steps down to a valid
+    one (or below ``lo``: 0), then a bisection between it and the smallest failed radius above it. The
+    reason is the failure of the smallest radius tried above the answer.
+    """
     reason = result.next_reason
     r = result.radius
+    bad: float | None = None
     for _ in range(tries):
         if r <= 0:
             break
         v = simulate(with_radius(sc, r, result.mode, layout))
         if v.reachable:
             return dataclasses.replace(result, radius=r, next_reason=reason)
-        reason = v.reason
+        reason, bad = v.reason, r
         r = round(r / resolution - 1) * resolution
-    return dataclasses.replace(result, radius=0.0, next_reason=reason)
+    if bad is None:
+        return dataclasses.replace(result, radius=0.0, next_reason=reason)
+    # None of the first tries is valid: coarse steps down to a valid run, then bisect up to the failure.
+    good: float | None = None
+    r = round((bad - coarse) / resolution) * resolution
+    while r >= lo - 1e-12:
+        v = simulate(with_radius(sc, r, result.mode, layout))
+        if v.reachable:
+            good = r
+            break
+        reason, bad = v.reason, r
+        r = round((r - coarse) / resolution) * resolution
+    if good is None:
+        return dataclasses.replace(result, radius=0.0, next_reason=reason)
+    lo_n, hi_n = round(good / resolution), round(bad / resolution)
+    while hi_n - lo_n > 1:
+        mid = (lo_n + hi_n) // 2
+        v = simulate(with_radius(sc, mid * resolution, result.mode, layout))
+        if v.reachable:
+            lo_n = mid
+        else:
+            hi_n, reason = mid, v.reason
+    return dataclasses.replace(result, radius=lo_n * resolution, next_reason=reason)
 
 
 def bowl_radius(
