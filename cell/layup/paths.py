@@ -564,10 +564,19 @@ def surface_plane_intersection(patch: Patch, abc: np.ndarray, d: float, grid: in
     return chain_segments(np.concatenate(segments), tol=1e-9) if segments else []
 
 
+def _layup_faces_of(mandrel: MeshMandrel, patches: tuple[int, ...]) -> np.ndarray:
+    """The layup triangles among ``patches`` (a mesh's patches are its triangles): the mandrel's own
+    array when they are its layup patches (no set operation on 10^5 indices, and the AABB tree over them
+    is found without hashing them)."""
+    if patches is mandrel.layup_patches:
+        return mandrel.layup_faces
+    return np.intersect1d(np.asarray(patches, int), mandrel.layup_faces)
+
+
 def plane_cut(mandrel: Mandrel, abc: np.ndarray, d: float, patches: tuple[int, ...]) -> list[np.ndarray]:
     """Cut the given patches of a mandrel with a plane: parametric patches by Eq. 27, meshes by trimesh."""
     if isinstance(mandrel, MeshMandrel):
-        faces = np.intersect1d(np.asarray(patches, int), mandrel.layup_faces)
+        faces = _layup_faces_of(mandrel, patches)
         seg = trimesh.intersections.mesh_plane(mandrel.trimesh, abc, -d * abc, local_faces=faces)
         return chain_segments(seg, tol=1e-9) if len(seg) else []
     segs = []
@@ -598,7 +607,7 @@ class Walk:
 def _allowed_mask(mandrel: Mandrel, patches: tuple[int, ...]) -> np.ndarray:
     n = len(mandrel.trimesh.faces) if isinstance(mandrel, MeshMandrel) else len(mandrel.patches)
     mask = np.zeros(n, bool)
-    mask[list(patches)] = True
+    mask[_layup_faces_of(mandrel, patches) if isinstance(mandrel, MeshMandrel) else list(patches)] = True
     return mask
 
 
@@ -763,7 +772,7 @@ def _parallel(
     z = np.array([0.0, 0.0, 1.0])
     e3 = np.cross(z, d)  # the offset direction of a course along d on a surface facing +z
     if isinstance(mandrel, MeshMandrel):
-        faces = np.intersect1d(np.asarray(patches, int), mandrel.layup_faces)
+        faces = _layup_faces_of(mandrel, patches)
         verts = mandrel.trimesh.vertices[np.unique(mandrel.trimesh.faces[faces])]
         centroid = mandrel.trimesh.triangles_center[faces].mean(axis=0)
     else:

@@ -28,6 +28,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 
+import igl
 import numpy as np
 import potpourri3d as pp3d
 import trimesh
@@ -43,6 +44,10 @@ STRATEGIES = ("plane_cut", "geodesic", "parallel", "fixed_angle")
 RESOLUTION = 1.5e-3
 #: ... unless that gives more triangles than this (then the edges grow with the surface's size).
 MAX_FACES = 200_000
+#: A mesh mandrel whose layup facets are finer than this (median edge [m]) has the ``parallel`` strategy's
+#: distance solved on its triangulation decimated to about `RESOLUTION` edges (`HeatMesh`): on a
+#: 160,000-face part the heat solves at 0.5 mm were most of "auto"'s planning.
+FINE_EDGE = RESOLUTION / 2
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,6 +63,8 @@ class Surface:
     vertices: np.ndarray
     faces: np.ndarray
     normals: np.ndarray
+    #: Solve the distance on a decimated copy (`HeatMesh`): the layup facets are finer than `FINE_EDGE`.
+    coarsen: bool = False
 
     @property
     def mesh(self) -> trimesh.Trimesh:
@@ -110,6 +117,7 @@ def layup_surface(mandrel: Mandrel, max_tilt: float, resolution: float = RESOLUT
         keep = np.flatnonzero(np.isin(q.patch, mandrel.layup_patches) & facing & up)
     sub = trimesh.Trimesh(solid.vertices, solid.faces[keep], process=False)
     sub.remove_unreferenced_vertices()
+    coarsen = not analytic and len(sub.faces) > 0 and float(np.median(sub.edges_unique_length)) < FINE_EDGE
     area = float(sub.area)
     edge = max(resolution, np.sqrt(4 * area / (np.sqrt(3) * MAX_FACES)) * 1.05)
     v, f = trimesh.remesh.subdivide_to_size(sub.vertices, sub.faces, max_edge=edge, max_iter=20)
@@ -128,7 +136,57 @@ def layup_surface(mandrel: Mandrel, max_tilt: float, resolution: float = RESOLUT
         verts, normals = q.point, q.normal
     else:
         normals = np.asarray(mesh.vertex_normals, float)
-    return Surface(np.ascontiguousarray(verts), np.ascontiguousarray(mesh.faces, dtype=np.int64), normals)
+    return Surface(np.ascontiguousarray(verts), np.ascontiguousarray(mesh.faces, dtype=np.int64), normals, coarsen)
+
+
+@dataclass(frozen=True, eq=False)
+class HeatMesh:
+    """The triangulation a surface's geodesic distance is solved on, and the map of its vertex fields back.
+
+    A surface with ``coarsen`` set is decimated to about `RESOLUTION` edges by libigl's edge collapse
+    (`igl.decimate`); its boundary may then lie up to an edge inside the surface's. A field on it comes back
+    to each surface vertex from the closest point on it: barycentric, plus the field's constant per-face
+    gradient (`igl.grad`) times the offset, so a linear field on a flat part is exact even beyond the
+    decimated boundary (tested). Without ``coarsen`` it is the surface itself.
+
+    Attributes:
+        surface: The triangulation solved on (a `Surface` itself, or its decimated copy).
+        face: The solved triangulation's face closest to each surface vertex (V,) (None: the same mesh).
+        bary: Barycentric coordinates (V, 3) of those closest points.
+        offset: Each surface vertex minus its closest point (V, 3) [m].
+    """
+
+    surface: Surface
+    face: np.ndarray | None = None
+    bary: np.ndarray | None = None
+    offset: np.ndarray | None = None
+
+    def scalar(self, phi: np.ndarray) -> np.ndarray:
+        """A vertex scalar field (V',) of the solved triangulation at the surface's vertices (V,)."""
+        if self.face is None or self.bary is None or self.offset is None:
+            return phi
+        s = self.surface
+        grad = (igl.grad(s.vertices, s.faces.astype(np.int32)) @ phi).reshape(3, -1).T
+        tri = s.faces[self.face]
+        return np.einsum("nk,nk->n", self.bary, phi[tri]) + np.einsum("nj,nj->n", grad[self.face], self.offset)
+
+
+@lru_cache(maxsize=8)
+def heat_mesh(surface: Surface) -> HeatMesh:
+    """The triangulation of a surface's distance solve (`HeatMesh`)."""
+    if not surface.coarsen:
+        return HeatMesh(surface)
+    area = float(surface.mesh.area)
+    target = max(64, int(np.ceil(area / (np.sqrt(3) / 4 * RESOLUTION**2))))
+    if target >= len(surface.faces) // 2:
+        return HeatMesh(surface)
+    v, f, _, _ = igl.decimate(np.asfortranarray(surface.vertices), np.asfortranarray(surface.faces, np.int32), target)
+    mesh = trimesh.Trimesh(np.asarray(v, float), np.asarray(f, np.int64), process=False)
+    mesh.remove_unreferenced_vertices()
+    verts = np.ascontiguousarray(mesh.vertices, float)
+    coarse = Surface(verts, np.ascontiguousarray(mesh.faces, np.int64), np.asarray(mesh.vertex_normals, float))
+    c = _index(coarse).closest(surface.vertices)
+    return HeatMesh(coarse, np.asarray(c.face), np.asarray(c.bary), surface.vertices - c.point)
 
 
 @dataclass(frozen=True, eq=False)
@@ -247,12 +305,14 @@ def signed_distance(surface: Surface, d: np.ndarray) -> np.ndarray:
 
     The reference is the triangulation's cut by the plane through the centre containing ``d`` and +z,
     inserted into the triangulation as a chain of edges; the distance is potpourri3d's signed heat
-    method, positive on the side of z x d (the courses' offset direction e3).
+    method, positive on the side of z x d (the courses' offset direction e3). It is solved on `heat_mesh`
+    (the surface, or its decimated copy when its facets are finer than `FINE_EDGE`).
     """
     c = surface.vertices[surface.centre]
     z = np.array([0.0, 0.0, 1.0])
     plane_n = _unit(np.cross(z, d))  # the offset direction of a course along d on a surface facing +z
-    mesh = surface.mesh
+    heat = heat_mesh(surface)  # the surface, or its decimated copy when its facets are fine
+    mesh = heat.surface.mesh
     # Split the triangulation along the plane so that the reference course is made of its edges.
     halves = [trimesh.intersections.slice_mesh_plane(mesh, s * plane_n, c, cap=False) for s in (1.0, -1.0)]
     cut = trimesh.Trimesh(*_joined(halves), process=False)
@@ -269,9 +329,10 @@ def signed_distance(surface: Surface, d: np.ndarray) -> np.ndarray:
     # The sign convention follows the curves' orientation: make it positive along +plane_n.
     if np.sum(phi * ((v - c) @ plane_n)) < 0:
         phi = -phi
-    # Back to the triangulation's own vertices (the cut only added vertices on the plane).
-    _, idx = cut.kdtree.query(surface.vertices)
-    return phi[idx]
+    # Back to the solved triangulation's own vertices (the cut only added vertices on the plane), then to
+    # the surface's.
+    _, idx = cut.kdtree.query(heat.surface.vertices)
+    return heat.scalar(phi[idx])
 
 
 def _joined(meshes: list[trimesh.Trimesh]) -> tuple[np.ndarray, np.ndarray]:
@@ -386,7 +447,11 @@ def _arc_of(line: np.ndarray, points: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------------------
 def transported_direction(surface: Surface, angle: float) -> np.ndarray:
     """The ply direction field (V, 3): +x at the centre vertex, transported over the surface by the
-    vector heat method, turned by ``angle`` [rad] about the normal (unit tangents)."""
+    vector heat method, turned by ``angle`` [rad] about the normal (unit tangents).
+
+    Solved on the surface itself, never on `heat_mesh`'s decimated copy: on a 30 mm saddle (radii 150 and
+    -300 mm) the copy's transport is within 0.28 deg of a 0.25 mm solve's (99th percentile), the 0.5 mm
+    triangulation's within 0.05 deg; the distance comes back from the copy within microns."""
     solver = _vector_heat(surface)
     b1, b2, n = (np.asarray(a, float) for a in solver.get_tangent_frames())
     c = surface.centre
@@ -502,12 +567,15 @@ def _streamlines(surface: Surface, field: np.ndarray, width: float, shift: float
 
 
 __all__ = [
+    "FINE_EDGE",
     "MAX_FACES",
     "RESOLUTION",
     "STRATEGIES",
     "Courses",
+    "HeatMesh",
     "Surface",
     "courses",
+    "heat_mesh",
     "layup_surface",
     "level_lines",
     "signed_distance",

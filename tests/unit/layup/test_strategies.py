@@ -15,6 +15,7 @@ from cell.layup.paths import Layup
 from cell.layup.quality import tow_quality
 from cell.mandrels import Bowl, MeshMandrel, Plate
 from cell.mandrels.family import Panel
+from cell.mandrels.meshing import height_field_solid
 
 PLATE = Plate(length=0.04, width=0.03, thickness=0.01)
 W = 2 * 6.35e-3
@@ -157,7 +158,8 @@ def test_auto_chooses_as_each_strategy_planned_alone_from_scratch(small_panel):
     got = path.notes["strategy"]
     alone = []
     for s in choose.applicable(small_panel, layup):
-        for cached in (strategies.layup_surface, strategies._index, strategies._tracer, strategies._vector_heat):  # noqa: SLF001
+        caches = (strategies.layup_surface, strategies.heat_mesh, strategies._index, strategies._tracer)  # noqa: SLF001
+        for cached in (*caches, strategies._vector_heat):  # noqa: SLF001
             cached.cache_clear()
         p, report = tows.plan_tows(small_panel, replace(layup, strategy=s))
         tq = tow_quality(small_panel, p, report, roller_compliance=layup.roller_compliance)
@@ -179,3 +181,40 @@ def test_the_triangulation_keeps_within_its_face_budget(tmp_path, monkeypatch):
         assert len(s.faces) <= max(budget, len(mandrel.trimesh.faces[mandrel.layup_faces]))
         assert s.mesh.area == pytest.approx(1.2e-3, rel=1e-9)  # the top, whole
     strategies.layup_surface.cache_clear()
+
+
+def _fine(tmp_path, height) -> MeshMandrel:
+    """A 30 mm square panel whose top z = 10 mm + height(x, y) is meshed at 0.5 mm (a third of the
+    strategies' resolution: its heat solves run decimated), written as an STL in mm."""
+    x = y = np.linspace(-0.015, 0.015, 61)
+    gx, gy = np.meshgrid(x, y, indexing="ij")
+    mesh = height_field_solid(x, y, 0.01 + height(gx, gy), 0.0)
+    mesh.apply_scale(1e3)
+    mesh.export(tmp_path / "fine.stl")
+    return MeshMandrel(str(tmp_path / "fine.stl"))
+
+
+def test_a_linear_field_comes_back_from_the_decimated_copy_exactly(tmp_path):
+    # A flat top: the copy's faces lie in its plane, so barycentric plus gradient times offset is exact for
+    # a linear field, also at the surface's vertices beyond the copy's (eroded) boundary.
+    s = _surface(_fine(tmp_path, lambda x, y: 0.0 * x))
+    heat = strategies.heat_mesh(s)
+    assert s.coarsen and len(heat.surface.faces) <= len(s.faces) / 4
+    a, b = np.array([0.3, -1.1, 0.0]), 0.02
+    np.testing.assert_allclose(heat.scalar(heat.surface.vertices @ a + b), s.vertices @ a + b, atol=1e-12)
+    outside = np.linalg.norm(heat.offset, axis=1) > 1e-5
+    assert outside.any()  # some surface vertices do lie beyond the copy's boundary
+
+
+def test_a_fine_saddle_solved_decimated_agrees_with_its_fine_solve(tmp_path):
+    # A saddle of principal radii 150 and -300 mm: the distance from the decimated copy against the same
+    # solve on the 0.5 mm triangulation itself. The transported direction is always solved fine.
+    panel = Panel("saddle", 0.15)
+    s = _surface(_fine(tmp_path, panel.height))
+    fine = replace(s, coarsen=False)
+    assert s.coarsen and strategies.heat_mesh(fine).surface is fine
+    for angle in (0.0, np.radians(35.0)):
+        d = np.array([np.cos(angle), np.sin(angle), 0.0])
+        err = np.abs(strategies.signed_distance(s, d) - strategies.signed_distance(fine, d))
+        assert err.max() < 2e-5  # 0.02 mm, against course widths of 3 mm and more
+    np.testing.assert_array_equal(strategies.transported_direction(s, 0.3), strategies.transported_direction(fine, 0.3))
