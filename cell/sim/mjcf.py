@@ -26,8 +26,9 @@ from cell.output import atomic_dir
 MARK = "written by cell scene"
 #: Significant digits of the numbers in the written XML (a double's round trip).
 DIGITS = 17
-#: MuJoCo versions whose private XML-precision hook takes an int (the number of significant digits).
-_PRECISION_HOOK_VERSIONS = ("4.0.",)
+#: MuJoCo versions whose private XML-precision hook takes an int (the number of significant digits), each
+#: checked: it sets and reads back 17 digits, and a written cell round-trips its body poses to 1e-9 m.
+_PRECISION_HOOK_VERSIONS = ("4.0.", "4.2.")
 
 
 def meshes_dir(path: Path) -> Path:
