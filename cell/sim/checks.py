@@ -1,7 +1,8 @@
 """Per-step checks of a layup: roller normality, roller axis, contact distance, tracking, collisions, the
 closed chains and MuJoCo warnings.
 
-The geometric checks are batched over the logged control steps (`geometric`); the physics checks read the
+The geometric checks are batched over the logged control steps (`geometric`, at the roller's centre, and
+`across_width`, under every segment that lays a tow, from its contacts); the physics checks read the
 live `MjData` (`collisions`, `cell.robots.chains.chain_residual`, `cell.faults.warnings`). `step` runs
 all of them on one state.
 """
@@ -39,6 +40,45 @@ class GeometricChecks:
     axis_error_deg: np.ndarray
     contact_error_mm: np.ndarray
     tracking_error_mm: np.ndarray
+    #: Across the width (`across_width`): (K, n) per roller segment, NaN where it lays no tow; None when
+    #: the segments were not logged.
+    segment_normal_error_deg: np.ndarray | None = None
+    segment_contact_error_mm: np.ndarray | None = None
+
+
+def across_width(
+    mandrel: Mandrel, tool_rel: np.ndarray, gap: np.ndarray, contact: np.ndarray, laid: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The roller checks under every segment that lays a tow, at the segments' own contacts with the
+    mandrel (`cell.sim.runner` logs the deepest of each segment at every control step): (K, n) normal
+    error [deg] and contact error [mm], NaN where a segment lays no tow or touches nothing (a laid
+    segment that touches nothing fails `segment_contact`).
+
+    The contact error is the contact's signed distance (negative: the soft contact's penetration). The
+    normal is the mandrel's own (exact or smooth, as at the centre) at the contact point, not MuJoCo's
+    contact normal (its convex solver's normal is good to about 0.05 deg). The normal error is the lead/lag
+    tilt of the inward normal from z_tool about the roller axis, or the whole angle where the normal turns
+    more than 60 deg from z_tool (a segment's end against a wall). The tilt across the width (about the
+    course) is not a normal error: the segments take it up by deflecting, and `segment_contact`,
+    `segment_force_ratio` and the roller conformity judge it.
+
+    Args:
+        tool_rel: Tool poses in the mandrel frame, (K, 4, 4).
+        gap: (K, n) each segment's deepest contact distance with the mandrel [m], NaN without one.
+        contact: (K, n, 3) where that contact is, in the mandrel frame [m].
+        laid: (K, n) bool, the segments that lay a tow at each step.
+    """
+    out_n, out_c = np.full(gap.shape, np.nan), np.full(gap.shape, np.nan)
+    rows, segs = np.nonzero(laid & np.isfinite(gap))
+    if not len(rows):
+        return out_n, out_c
+    inward = -mandrel.query(contact[rows, segs], signed=False, patches=tuple(mandrel.layup_patches)).normal
+    x, z = tool_rel[rows, :3, 0], tool_rel[rows, :3, 2]
+    down, lead = np.einsum("ij,ij->i", inward, z), np.einsum("ij,ij->i", inward, x)
+    tilt = np.where(down >= 0.5, np.arctan2(np.abs(lead), down), _angle(inward, z))
+    out_n[rows, segs] = np.degrees(tilt)
+    out_c[rows, segs] = 1e3 * gap[rows, segs]
+    return out_n, out_c
 
 
 def geometric(mandrel: Mandrel, tool_rel: np.ndarray, target_rel: np.ndarray) -> GeometricChecks:

@@ -91,6 +91,11 @@ class RunLog:
     #: segment_laid: (K, n) the segments the force law counts: those pressing a laid tow
     #: (`compaction.Expected.laid`); force_set is asked of them.
     segment_laid: np.ndarray | None = None
+    #: segment_gap: (K, n) each segment's deepest contact with the mandrel [m] (its signed distance; NaN
+    #: where it touches nothing), and segment_contact (K, n, 3) where that contact is (world frame [m]):
+    #: the roller checks across the width (`checks.across_width`).
+    segment_gap: np.ndarray | None = None
+    segment_contact: np.ndarray | None = None
 
     @property
     def sim_time(self) -> float:
@@ -212,6 +217,11 @@ def run(
     press_q = np.zeros((k_total, 6))  # the arm's press offsets (the servos' load deflection excluded)
     skip = roller_model.compaction_pairs(model)
     pressing_contacts = 0
+    seg_of = np.full(model.ngeom, -1)
+    if cell.roller is not None:
+        seg_of[cell.roller.geoms] = np.arange(n_seg)
+    seg_gap = np.full((k_total, n_seg), np.nan)
+    seg_point = np.full((k_total, n_seg, 3), np.nan)
 
     reset_home(cell if plant is None else replace(cell, model=plant), data, program.q[0])
     act, qadr = cell.actuators, cell.joint_qpos
@@ -263,6 +273,8 @@ def run(
         log_s[k] = data.sensordata
         residual[k] = chains.chain_gap(data, sites)
         pressing_contacts = _record_contacts(model, data, skip, seen) if data.ncon else 0
+        if pressing_contacts:
+            _segment_contacts(data, seg_of, skip, seg_gap[k], seg_point[k])
         # Warning counters persist, so reading them every few steps still catches every fault.
         if k % 64 == 0 or k == k_total - 1 or residual[k] > settings.max_chain_residual:
             _check_faults(data, residual[k], settings, k * dt)
@@ -298,6 +310,8 @@ def run(
         q_press=press_q,
         ctrl=log_ctrl,
         segment_laid=laid if expected is not None else None,
+        segment_gap=seg_gap if n_seg else None,
+        segment_contact=seg_point if n_seg else None,
     )
 
 
@@ -309,6 +323,20 @@ def _record_contacts(model: mujoco.MjModel, data: mujoco.MjData, skip: np.ndarra
         entry = seen.setdefault((g1, g2), [data.time, dist])
         entry[1] = min(entry[1], dist)
     return data.ncon - len(hits)
+
+
+def _segment_contacts(
+    data: mujoco.MjData, seg_of: np.ndarray, skip: np.ndarray, gap: np.ndarray, point: np.ndarray
+) -> None:
+    """Each roller segment's deepest contact with the mandrel: its distance into ``gap`` (n,) [m] and its
+    position into ``point`` (n, 3) [m] (world)."""
+    geom, dist, pos = data.contact.geom, data.contact.dist, data.contact.pos
+    for j in np.flatnonzero(skip[geom[:, 0], geom[:, 1]]):
+        first = seg_of[geom[j, 0]]
+        seg = first if first >= 0 else seg_of[geom[j, 1]]
+        if not dist[j] >= gap[seg]:  # the first (NaN) or a deeper contact
+            gap[seg] = dist[j]
+            point[seg] = pos[j]
 
 
 def stage_inertia(cell: Workcell) -> float:

@@ -59,9 +59,12 @@ class Simulated:
     """The figures of a simulated run, read from the mechanism (sensors, contacts, the closed chains).
 
     Attributes:
-        max_normal_error_deg: Largest roller normal error while laying [deg]; None when nothing was laid.
+        max_normal_error_deg: Largest roller normal error while laying [deg], at the roller's centre and
+            (its lead/lag tilt) under every segment that lays a tow (`cell.sim.checks.across_width`); None
+            when nothing was laid.
         max_axis_error_deg: Largest roller axis error while laying [deg]; None likewise.
-        max_contact_error_mm: Largest |contact error| while laying [mm]; None likewise.
+        max_contact_error_mm: Largest |contact error| while laying [mm], at the centre and under every
+            laying segment; None likewise.
         max_tracking_error_mm: Largest tracking error while laying [mm]; None likewise.
         max_chain_residual_mm: Largest closed-chain residual of the platform [mm].
         sim_time_s: Simulated time [s].
@@ -341,6 +344,16 @@ def execute(
         log = replace(log, tow_on=tows.state_at(path, np.where(log.layup, log.course, -1), log.target_rel[:, :3, 3]))
         tool_rel = se3.from_pos_quat(log.rel_pos, log.rel_quat)
         geo = checks.geometric(scenario.mandrel, tool_rel, log.target_rel)
+        if log.segment_laid is not None and log.segment_gap is not None and log.segment_contact is not None:
+            # ... and under every segment that lays a tow, at its own contact (in the mandrel frame)
+            world_T_mandrel = se3.from_pos_quat(log.mandrel_pos, log.mandrel_quat)
+            contact = np.einsum(
+                "kji,knj->kni", world_T_mandrel[:, :3, :3], log.segment_contact - log.mandrel_pos[:, None, :]
+            )
+            normal, width = checks.across_width(
+                scenario.mandrel, tool_rel, log.segment_gap, contact, log.segment_laid & log.layup[:, None]
+            )
+            geo = replace(geo, segment_normal_error_deg=normal, segment_contact_error_mm=width)
         simulated = cell.model if plant is None else plant
         near = clearance.near_misses(
             simulated, log.qpos, log.t, scenario.tolerances.min_clearance, roller.compaction_pairs(simulated)
@@ -538,6 +551,16 @@ def _min(x: np.ndarray) -> float | None:
     return float(np.min(x)) if x.size else None
 
 
+def _worst(centre: np.ndarray, segments: np.ndarray | None) -> float | None:
+    """The larger of a check's worst value at the roller's centre and under its laying segments (NaN
+    where a segment lays nothing); None when there is neither."""
+    known = [_max(centre)]
+    if segments is not None:
+        known.append(_max(segments[np.isfinite(segments)]))
+    values = [v for v in known if v is not None]
+    return max(values) if values else None
+
+
 def summarize(
     scenario: Scenario,
     path: paths.ToolPath,
@@ -564,9 +587,10 @@ def summarize(
         lay = log.layup
         collisions = tuple(Collision(a, b, t, 1e3 * d) for a, b, t, d in log.collisions)
         warnings = log.warnings
-        normal = _max(geo.normal_error_deg[lay])
+        seg_n, seg_c = geo.segment_normal_error_deg, geo.segment_contact_error_mm
+        normal = _worst(geo.normal_error_deg[lay], None if seg_n is None else seg_n[lay])
         tracking = _max(geo.tracking_error_mm[lay])
-        contact = _max(np.abs(geo.contact_error_mm[lay]))
+        contact = _worst(np.abs(geo.contact_error_mm[lay]), None if seg_c is None else np.abs(seg_c[lay]))
         residual = 1e3 * float(log.chain_residual.max())
         checks_ok = {
             "normal_error": normal is not None and normal < tol.normal_error_deg,
@@ -703,6 +727,7 @@ def write(outcome: Outcome, folder: Path) -> None:
             contact_error_mm=geo.contact_error_mm,
             tracking_error_mm=geo.tracking_error_mm,
             **_compaction_arrays(log),
+            **_width_arrays(geo),
         )
     outcome.path.save(folder / "path.npz")
     outcome.path.save(folder / "path.csv")
@@ -720,6 +745,16 @@ def _compaction_arrays(log: runner.RunLog) -> dict[str, Any]:
         "press": log.press,
         "q_press": log.q_press,
         "segment_laid": log.segment_laid,
+    }
+    return {k: v for k, v in out.items() if v is not None}
+
+
+def _width_arrays(geo: checks.GeometricChecks) -> dict[str, Any]:
+    """The roller checks under each segment for `log.npz` (`cell.sim.checks.across_width`), NaN where a
+    segment lays no tow."""
+    out = {
+        "segment_normal_error_deg": geo.segment_normal_error_deg,
+        "segment_contact_error_mm": geo.segment_contact_error_mm,
     }
     return {k: v for k, v in out.items() if v is not None}
 

@@ -71,6 +71,25 @@ def test_the_set_force_is_held_on_a_flat_plate_and_shared_evenly(pressed: pipeli
     assert {"compaction", "force_capacity", "near_misses", "min_clearance_mm"} <= set(d)
 
 
+def test_every_laying_segment_touches_the_plate_square_across_the_width(pressed: pipeline.Outcome) -> None:
+    # The checks across the width read each segment's own contact: on a flat plate every segment that lays
+    # a tow sits on it (a soft contact's penetration of microns, the same under each) with its contact
+    # normal the plate's +z, so its lead/lag error is the roller's own tilt, at most the centre's whole
+    # normal error; the summary's worst figures include them.
+    log, geo, s = pressed.log, pressed.geometric, pressed.summary
+    assert log is not None and geo is not None and s.simulated is not None and log.segment_laid is not None
+    assert geo.segment_contact_error_mm is not None and geo.segment_normal_error_deg is not None
+    laying = log.segment_laid & log.layup[:, None]
+    contact, normal = geo.segment_contact_error_mm[laying], geo.segment_normal_error_deg[laying]
+    assert np.isfinite(contact).all() and np.isfinite(normal).all()  # each laying segment touches
+    assert np.all(contact < 0.0) and np.abs(contact).max() < 0.01  # pressed in, by microns
+    assert np.ptp(contact) < 0.005
+    assert normal.max() <= np.max(geo.normal_error_deg[log.layup]) + 1e-9
+    assert np.isnan(geo.segment_contact_error_mm[~laying]).all()
+    assert s.simulated.max_contact_error_mm >= np.abs(contact).max()
+    assert s.simulated.max_normal_error_deg >= normal.max()
+
+
 def test_taking_the_mandrel_away_mid_run_drops_the_force_and_fails_the_run(tmp_path: Path) -> None:
     sc = scenario.load(_plate(tmp_path, 40.0))
     path, program, cell = pipeline.plan(sc)
