@@ -356,7 +356,12 @@ def execute(
             geo = replace(geo, segment_normal_error_deg=normal, segment_contact_error_mm=width)
         simulated = cell.model if plant is None else plant
         near = clearance.near_misses(
-            simulated, log.qpos, log.t, scenario.tolerances.min_clearance, roller.compaction_pairs(simulated)
+            simulated,
+            log.qpos,
+            log.t,
+            scenario.tolerances.min_clearance,
+            roller.compaction_pairs(simulated),
+            substeps=max(1, log.steps // max(1, len(log.t) - 1)),  # at every physics step
         )
     summary = summarize(scenario, path, program, log, geo, time.perf_counter() - wall0, near, cap)
     return Outcome(scenario, path, program, log, geo, summary, as_planned)

@@ -34,3 +34,28 @@ def test_clear_or_switched_off_reports_nothing() -> None:
     model = _model()
     assert clearance.near_misses(model, np.array([[0.023]]), np.array([0.0]), 2e-3) == []
     assert clearance.near_misses(model, np.array([[0.021]]), np.array([0.0]), 0.0) == []
+
+
+def _blade() -> mujoco.MjModel:
+    """A thin vertical blade (platform side) whose top edge is at z = 0, and a 10 mm sphere (arm side) on
+    a slide along x at height 11 mm: it passes 1 mm over the edge at x = 0."""
+    spec = mujoco.MjSpec()
+    spec.worldbody.add_geom(
+        name="platform/blade", type=mujoco.mjtGeom.mjGEOM_BOX, size=(2.5e-4, 0.02, 0.02), pos=(0, 0, -0.02)
+    )
+    body = spec.worldbody.add_body(name="arm/link", pos=(0, 0, 0.011))
+    body.add_joint(name="across", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=(1, 0, 0))
+    body.add_geom(name="arm/head", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=(0.01, 0, 0))
+    return spec.compile()
+
+
+def test_a_near_miss_between_two_logged_states_is_found_at_the_physics_steps() -> None:
+    # Logged 15 mm either side of the edge (clear by 7 mm and more): only the physics steps between them
+    # pass over it, first within 2 mm at the 4th of 10 (3 mm short of the edge: 1.34 mm), 1 mm clear at
+    # the middle one.
+    model = _blade()
+    qpos, t = np.array([[-0.015], [0.015]]), np.array([0.0, 0.005])
+    assert clearance.near_misses(model, qpos, t, 2e-3) == []  # the logged states alone see nothing
+    ((a, b, first, dist),) = clearance.near_misses(model, qpos, t, 2e-3, substeps=10)
+    assert {a, b} == {"platform/blade", "arm/head"}
+    assert dist == pytest.approx(1e-3, abs=1e-9) and first == pytest.approx(0.002)
