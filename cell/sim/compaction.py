@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
+from cell.math import se3
 from cell.planning.program import Program
 from cell.robots import rss6, vp6242
 from cell.sim.roller import TRAVEL, Roller
@@ -192,6 +193,39 @@ def platform_torques(
     wrench = np.hstack([on_mandrel, np.cross(point - top[:, :3, 3], on_mandrel)])
     jac = rss6.jacobians(top, theta, cell.config.geometry)
     return -np.einsum("kji,kj->ki", np.linalg.solve(jac.A, jac.B), wrench)
+
+
+def stage_torques(cell: Workcell, top: np.ndarray, load: ArmLoad, wrench_tool: np.ndarray) -> np.ndarray:
+    """Stage torques that balance the roller's push on the mandrel, (K,) [N m].
+
+    The roller pushes the mandrel with the opposite of the part's wrench on it, at the tool site. Off a
+    plane normal to the stage axis (a curved part's tilted normal, a course beside the axis) that push
+    turns the stage about its axis; its servo alone would give way by τ / kp (a 50 N push on the curved
+    panel's outer courses turned it 2 mrad, 0.17 mm at the roller).
+
+    Args:
+        cell: The compiled `Workcell`.
+        top: Platform top poses in the platform base frame, (K, 4, 4).
+        load: The arm's `ArmLoad` at the same steps (tool site pose in the world).
+        wrench_tool: The part's wrench on the roller in the tool frame, (K, 6).
+    """
+    model = cell.model
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    mujoco.mj_kinematics(model, data)
+    joint = int(np.flatnonzero(model.jnt_qposadr == cell.stage_qpos)[0])  # the stage's hinge
+    site = model.site("platform/top").id
+    world_T_top = se3.from_rotation_translation(data.site_xmat[site].reshape(3, 3), data.site_xpos[site])
+    top_T_world = se3.inverse(world_T_top)
+    anchor = top_T_world[:3, :3] @ data.xanchor[joint] + top_T_world[:3, 3]  # in the top frame (fixed)
+    axis = top_T_world[:3, :3] @ data.xaxis[joint]
+    world = cell.chain.world_T_platform @ top  # the top in the world at each step
+    anchor_w = np.einsum("kij,j->ki", world[:, :3, :3], anchor) + world[:, :3, 3]
+    axis_w = np.einsum("kij,j->ki", world[:, :3, :3], axis)
+    force = -np.einsum("kij,kj->ki", load.rotation, wrench_tool[:, :3])  # on the mandrel, world
+    moment = -np.einsum("kij,kj->ki", load.rotation, wrench_tool[:, 3:])
+    external = np.einsum("ki,ki->k", axis_w, np.cross(load.position - anchor_w, force) + moment)
+    return -external
 
 
 def segment_laid(tow_on: np.ndarray, roller: Roller) -> np.ndarray:

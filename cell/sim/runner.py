@@ -207,6 +207,9 @@ def run(
         tops = np.concatenate([program.top, np.repeat(program.top[-1:], settle, axis=0)])[pressing]
         crank_load = np.zeros((k_total, 6))
         crank_load[pressing] = compaction.platform_torques(cell, q_cmd[pressing, 6:12], tops, load, wrench) / kp[6:12]
+        # ... and the stage, which the push turns about its axis wherever it is not along it.
+        stage_load = np.zeros(k_total)
+        stage_load[pressing] = compaction.stage_torques(cell, tops, load, wrench) / kp[12]
         # The press depth exactly (IK); the PI's small correction goes along J⁻¹ [z; 0].
         deep = np.zeros((k_total, 6))
         deep[pressing] = compaction.press_joints(q_cmd[pressing, :6], cell.chain.flange_T_tool, depth)
@@ -259,6 +262,7 @@ def run(
             fed = press_level[k] * law.settings.force  # the whole roller's expected force (laid or not)
             data.ctrl[arm_act] += fed * deflection[k] + press_q[k]
             data.ctrl[crank_act] += fed * crank_load[k]
+            data.ctrl[act[12]] += fed * stage_load[k]
         log_ctrl[k] = data.ctrl
         mujoco.mj_step2(model, data)
         # Contacts are read at every physics step (each mj_step detects those of the state it starts from);

@@ -1,15 +1,20 @@
-"""Compaction force control pieces: the press holds, the force capacity, the PI law."""
+"""Compaction force control pieces: the press holds, the force capacity, the PI law, the stage's load."""
 
 from __future__ import annotations
 
 import dataclasses
 
+import mujoco
 import numpy as np
 import pytest
 
+from cell import mandrels
 from cell.layup import towlines
+from cell.math import se3
 from cell.planning.program import Program
+from cell.robots import vp6242
 from cell.sim import compaction, roller
+from cell.sim.workcell import CellConfig, compile_cell
 
 
 def _program() -> Program:
@@ -102,3 +107,28 @@ def test_each_segment_presses_the_tow_under_its_centre() -> None:
     fine = roller.segmented_roller(4 * 6.35e-3, 8, 0.015, 50.0)
     laid = compaction.segment_laid(np.array([True, False, False, False]), fine)
     assert laid.tolist() == [False] * 6 + [True] * 2
+
+
+def test_the_stage_feed_forward_balances_the_push_mujoco_applies_to_the_mandrel() -> None:
+    # The roller's push on the mandrel (the opposite of the part's wrench on the roller, at the tool site),
+    # applied to the mandrel's body by MuJoCo (mj_applyFT), loads the stage's hinge with a generalized force
+    # that the feed-forward torque must cancel, for an arbitrary wrench with every component.
+    cell = compile_cell(CellConfig(mandrel=mandrels.Plate()))
+    model = cell.model
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    mujoco.mj_forward(model, data)
+    site = model.site("platform/top").id
+    world_T_top = se3.from_rotation_translation(data.site_xmat[site].reshape(3, 3), data.site_xpos[site])
+    top = (se3.inverse(cell.chain.world_T_platform) @ world_T_top)[None]
+    load = compaction.arm_load(cell, np.asarray(vp6242.HOME)[None])
+    wrench = np.array([[3.0, -2.0, -40.0, 0.2, -0.1, 0.05]])  # on the roller, tool frame
+    tau = compaction.stage_torques(cell, top, load, wrench)
+    force = -load.rotation[0] @ wrench[0, :3]
+    moment = -load.rotation[0] @ wrench[0, 3:]
+    qfrc = np.zeros(model.nv)
+    body = model.site_bodyid[model.site("platform/stage/mandrel").id]  # the body the mandrel is on
+    mujoco.mj_applyFT(model, data, force, moment, load.position[0], body, qfrc)
+    dof = model.jnt_dofadr[np.flatnonzero(model.jnt_qposadr == cell.stage_qpos)[0]]
+    assert abs(qfrc[dof]) > 0.1  # the push does turn the stage here
+    assert tau[0] == pytest.approx(-qfrc[dof], rel=1e-9, abs=1e-12)
