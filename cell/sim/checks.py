@@ -47,7 +47,12 @@ class GeometricChecks:
 
 
 def across_width(
-    mandrel: Mandrel, tool_rel: np.ndarray, gap: np.ndarray, contact: np.ndarray, laid: np.ndarray
+    mandrel: Mandrel,
+    tool_rel: np.ndarray,
+    target_rel: np.ndarray,
+    gap: np.ndarray,
+    contact: np.ndarray,
+    laid: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The roller checks under every segment that lays a tow, at the segments' own contacts with the
     mandrel (`cell.sim.runner` logs the deepest of each segment at every control step): (K, n) normal
@@ -55,15 +60,20 @@ def across_width(
     segment that touches nothing fails `segment_contact`).
 
     The contact error is the contact's signed distance (negative: the soft contact's penetration). The
-    normal is the mandrel's own (exact or smooth, as at the centre) at the contact point, not MuJoCo's
-    contact normal (its convex solver's normal is good to about 0.05 deg). The normal error is the lead/lag
-    tilt of the inward normal from z_tool about the roller axis, or the whole angle where the normal turns
-    more than 60 deg from z_tool (a segment's end against a wall). The tilt across the width (about the
-    course) is not a normal error: the segments take it up by deflecting, and `segment_contact`,
-    `segment_force_ratio` and the roller conformity judge it.
+    normal error is the angle between the part's normal at the segment's contact point, seen from the tool,
+    and the part's normal at the same point of the planned tool (the contact point carried from the
+    simulated tool pose to the planned one), seen from the planned tool: the part's own normals (exact or
+    smooth, as at the centre; not MuJoCo's contact normal, which its convex solver gives to about
+    0.05 deg). A wide roller on a doubly curved or twisted part is not normal to it under its outer
+    segments by the part's shape (2.1 deg of lead under the outer tows of a 38 mm roller on the 400 mm
+    twist, and a segment on a dome touches it at its inner end); that is the plan's, the same in both
+    frames, and the roller conformity judges it. What remains is the execution's error under each
+    segment: the tool's tilt, and the turn of the part between where a segment touches and where the plan
+    has that point (the tool's tracking error, amplified under the outer segments of a curved part).
 
     Args:
-        tool_rel: Tool poses in the mandrel frame, (K, 4, 4).
+        tool_rel: Simulated tool poses in the mandrel frame, (K, 4, 4).
+        target_rel: Planned tool poses in the mandrel frame, (K, 4, 4).
         gap: (K, n) each segment's deepest contact distance with the mandrel [m], NaN without one.
         contact: (K, n, 3) where that contact is, in the mandrel frame [m].
         laid: (K, n) bool, the segments that lay a tow at each step.
@@ -72,11 +82,15 @@ def across_width(
     rows, segs = np.nonzero(laid & np.isfinite(gap))
     if not len(rows):
         return out_n, out_c
-    inward = -mandrel.query(contact[rows, segs], signed=False, patches=tuple(mandrel.layup_patches)).normal
-    x, z = tool_rel[rows, :3, 0], tool_rel[rows, :3, 2]
-    down, lead = np.einsum("ij,ij->i", inward, z), np.einsum("ij,ij->i", inward, x)
-    tilt = np.where(down >= 0.5, np.arctan2(np.abs(lead), down), _angle(inward, z))
-    out_n[rows, segs] = np.degrees(tilt)
+    patches = tuple(mandrel.layup_patches)
+    actual = mandrel.query(contact[rows, segs], signed=False, patches=patches).normal
+    # The contact point as the tool sees it, carried to the planned tool pose.
+    offset = np.einsum("kji,kj->ki", tool_rel[rows, :3, :3], contact[rows, segs] - tool_rel[rows, :3, 3])
+    under = target_rel[rows, :3, 3] + np.einsum("kij,kj->ki", target_rel[rows, :3, :3], offset)
+    planned = mandrel.query(under, signed=False, patches=patches).normal
+    seen = np.einsum("kji,kj->ki", tool_rel[rows, :3, :3], actual)  # in the tool frame
+    meant = np.einsum("kji,kj->ki", target_rel[rows, :3, :3], planned)  # in the planned tool frame
+    out_n[rows, segs] = np.degrees(_angle(seen, meant))
     out_c[rows, segs] = 1e3 * gap[rows, segs]
     return out_n, out_c
 

@@ -60,8 +60,8 @@ class Simulated:
 
     Attributes:
         max_normal_error_deg: Largest roller normal error while laying [deg], at the roller's centre and
-            (its lead/lag tilt) under every segment that lays a tow (`cell.sim.checks.across_width`); None
-            when nothing was laid.
+            under every segment that lays a tow (against the normal the plan puts there,
+            `cell.sim.checks.across_width`); None when nothing was laid.
         max_axis_error_deg: Largest roller axis error while laying [deg]; None likewise.
         max_contact_error_mm: Largest |contact error| while laying [mm], at the centre and under every
             laying segment; None likewise.
@@ -351,7 +351,12 @@ def execute(
                 "kji,knj->kni", world_T_mandrel[:, :3, :3], log.segment_contact - log.mandrel_pos[:, None, :]
             )
             normal, width = checks.across_width(
-                scenario.mandrel, tool_rel, log.segment_gap, contact, log.segment_laid & log.layup[:, None]
+                scenario.mandrel,
+                tool_rel,
+                log.target_rel,
+                log.segment_gap,
+                contact,
+                log.segment_laid & log.layup[:, None],
             )
             geo = replace(geo, segment_normal_error_deg=normal, segment_contact_error_mm=width)
         simulated = cell.model if plant is None else plant
