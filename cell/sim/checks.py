@@ -59,7 +59,11 @@ def across_width(
     error [deg] and contact error [mm], NaN where a segment lays no tow or touches nothing (a laid
     segment that touches nothing fails `segment_contact`).
 
-    The contact error is the contact's signed distance (negative: the soft contact's penetration). The
+    The contact error is the signed distance from the part's true surface (as at the centre) of the
+    segment's surface at its contact: MuJoCo's contact point (midway between the segment and the mandrel's
+    collision geometry) moved half the contact distance along the part's normal. On an exact collision
+    geometry it is the contact's distance (negative: the soft contact's penetration); on a convex
+    decomposition it adds the pieces' deviation from the part there. The
     normal error is the angle between the part's normal at the segment's contact point, seen from the tool,
     and the part's normal at the same point of the planned tool (the contact point carried from the
     simulated tool pose to the planned one), seen from the planned tool: the part's own normals (exact or
@@ -83,7 +87,8 @@ def across_width(
     if not len(rows):
         return out_n, out_c
     patches = tuple(mandrel.layup_patches)
-    actual = mandrel.query(contact[rows, segs], signed=False, patches=patches).normal
+    touched = mandrel.query(contact[rows, segs], patches=patches)
+    actual = touched.normal
     # The contact point as the tool sees it, carried to the planned tool pose.
     offset = np.einsum("kji,kj->ki", tool_rel[rows, :3, :3], contact[rows, segs] - tool_rel[rows, :3, 3])
     under = target_rel[rows, :3, 3] + np.einsum("kij,kj->ki", target_rel[rows, :3, :3], offset)
@@ -91,7 +96,9 @@ def across_width(
     seen = np.einsum("kji,kj->ki", tool_rel[rows, :3, :3], actual)  # in the tool frame
     meant = np.einsum("kji,kj->ki", target_rel[rows, :3, :3], planned)  # in the planned tool frame
     out_n[rows, segs] = np.degrees(_angle(seen, meant))
-    out_c[rows, segs] = 1e3 * gap[rows, segs]
+    # MuJoCo's contact point is midway between the segment and the mandrel's collision geometry: the
+    # segment's surface is half the contact distance from it, along the part's normal.
+    out_c[rows, segs] = 1e3 * (touched.distance + 0.5 * gap[rows, segs])
     return out_n, out_c
 
 

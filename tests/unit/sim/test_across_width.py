@@ -18,7 +18,8 @@ CENTRES = np.array([-0.015, -0.005, 0.005, 0.015])
 
 
 class Twist:
-    """z = x y / c: the outward normal (-y/c, -x/c, 1), normalized; the layup surface is all of it."""
+    """z = x y / c: the outward normal (-y/c, -x/c, 1), normalized, and the height above it along the
+    normal (to first order); the layup surface is all of it."""
 
     layup_patches = (0,)
 
@@ -26,9 +27,10 @@ class Twist:
         self.c = c
 
     def query(self, points, signed=True, patches=None) -> SurfaceQuery:
-        n = np.column_stack([-points[:, 1] / self.c, -points[:, 0] / self.c, np.ones(len(points))])
-        n /= np.linalg.norm(n, axis=1, keepdims=True)
-        return SurfaceQuery(points, n, np.zeros(len(points)), np.zeros(len(points), int))
+        x, y, z = points.T
+        n = np.column_stack([-y / self.c, -x / self.c, np.ones(len(points))])
+        norm = np.linalg.norm(n, axis=1)
+        return SurfaceQuery(points, n / norm[:, None], (z - x * y / self.c) / norm, np.zeros(len(points), int))
 
 
 def _pose(rotation: np.ndarray) -> np.ndarray:
@@ -39,9 +41,11 @@ def _pose(rotation: np.ndarray) -> np.ndarray:
 
 def _check(mandrel, tool: np.ndarray, gaps: np.ndarray, laid: np.ndarray | None = None):
     """The check with the plan's pose DOWN at the origin, the simulated tool at ``tool``, and each segment's
-    contact straight under its planned place."""
+    contact under its planned place, midway into the part by its penetration (an exact collision
+    geometry)."""
     laid = np.ones((1, len(CENTRES)), bool) if laid is None else laid
-    contact = (CENTRES[:, None] * DOWN[:, 1])[None]
+    contact = (CENTRES[:, None] * DOWN[:, 1])[None].copy()
+    contact[0, :, 2] = 0.5 * np.nan_to_num(gaps)
     return checks.across_width(mandrel, tool, _pose(DOWN), gaps[None], contact, laid)
 
 
@@ -50,7 +54,8 @@ def test_the_plan_executed_exactly_has_no_normal_error_even_where_the_part_turns
     twist = Twist(0.4)
     normal, contact = _check(twist, _pose(DOWN), np.array([-2e-6, -3e-6, -2e-6, -1e-6]))
     np.testing.assert_allclose(normal, 0.0, atol=1e-9)
-    np.testing.assert_allclose(contact, [[-0.002, -0.003, -0.002, -0.001]])
+    # The segments' surfaces lie their penetration inside the part: the contact distance [mm].
+    np.testing.assert_allclose(contact, [[-0.002, -0.003, -0.002, -0.001]], rtol=1e-3)
     lead = np.degrees(np.arctan(0.015 / 0.4))
     assert lead > 2.0  # what a centre-line-only or absolute check would have flagged under the outer segment
 
@@ -78,6 +83,17 @@ def test_a_tracking_error_reads_the_part_s_turn_between_the_touched_and_the_plan
     want = np.degrees(np.arccos(a @ b / np.linalg.norm(a) / np.linalg.norm(b)))
     assert normal[0, 3] == pytest.approx(want, rel=1e-9)
     assert normal[0, 3] != pytest.approx(normal[0, 2])  # it differs from segment to segment
+
+
+def test_a_collision_geometry_above_the_part_reads_as_a_gap_over_the_true_surface():
+    # A convex piece 0.17 mm above the true surface: the segment rests on it (2 um into it), and its
+    # surface stands 0.168 mm above the part's.
+    contact = (CENTRES[:, None] * DOWN[:, 1])[None].copy()
+    contact[0, :, 2] = 0.17e-3 - 1e-6
+    _, error = checks.across_width(
+        Twist(1e6), _pose(DOWN), _pose(DOWN), np.full((1, 4), -2e-6), contact, np.ones((1, 4), bool)
+    )
+    np.testing.assert_allclose(error, 0.168, atol=1e-9)
 
 
 def test_segments_that_lay_nothing_or_touch_nothing_are_not_judged():
