@@ -83,7 +83,10 @@ def test_bowl_meets_the_goals(bowl_run):
     geo = checks.geometric(sc.mandrel, rel, log["target_rel"])
     lay = log["layup"]
     assert np.isclose(geo.tracking_error_mm[lay].max(), summary["max_tracking_error_mm"])
-    assert np.isclose(geo.normal_error_deg[lay].max(), summary["max_normal_error_deg"])
+    # The normal error is the worst at the roller's centre and under its laying segments (log.npz).
+    width = log["segment_normal_error_deg"][lay]
+    assert np.isclose(max(geo.normal_error_deg[lay].max(), np.nanmax(width)), summary["max_normal_error_deg"])
+    assert np.isfinite(width[log["segment_laid"][lay]]).all()  # every laying segment touched the part
     # The stage really turned: a full turn per course on the bowl.
     assert np.ptp(log["q_actual"][:, 12]) > 2 * np.pi - 1e-3
     # Targets (the program's and the force law's press offsets) and actual joints stay close everywhere,
