@@ -451,8 +451,18 @@ def transported_direction(surface: Surface, angle: float) -> np.ndarray:
 
     Solved on the surface itself, never on `heat_mesh`'s decimated copy: on a 30 mm saddle (radii 150 and
     -300 mm) the copy's transport is within 0.28 deg of a 0.25 mm solve's (99th percentile), the 0.5 mm
-    triangulation's within 0.05 deg; the distance comes back from the copy within microns."""
-    solver = _vector_heat(surface)
+    triangulation's within 0.05 deg; the distance comes back from the copy within microns. The transport
+    is the same for every ply (`_transported`); only the turn is the ply's."""
+    v0, n = _transported(surface)
+    turned = np.cos(angle) * v0 + np.sin(angle) * np.cross(n, v0)
+    # potpourri3d's normals follow the winding; they point out of the material as the faces do.
+    return _unit(turned)
+
+
+@lru_cache(maxsize=8)
+def _transported(surface: Surface) -> tuple[np.ndarray, np.ndarray]:
+    """+x at the centre vertex transported over the surface (V, 3), and the solver's normals (V, 3)."""
+    solver = pp3d.MeshVectorHeatSolver(surface.vertices, surface.faces)
     b1, b2, n = (np.asarray(a, float) for a in solver.get_tangent_frames())
     c = surface.centre
     x = np.array([1.0, 0.0, 0.0])
@@ -463,10 +473,7 @@ def transported_direction(surface: Surface, angle: float) -> np.ndarray:
     v0 = _unit(uv[:, :1] * b1 + uv[:, 1:] * b2)
     # geometry-central's tangent spaces rescale the angles around a boundary vertex (their sum is not
     # 2 pi there), so its 2-D vectors there are not in (b1, b2): take its interior neighbours' mean.
-    v0 = _boundary_from_interior(surface, v0)
-    turned = np.cos(angle) * v0 + np.sin(angle) * np.cross(n, v0)
-    # potpourri3d's normals follow the winding; they point out of the material as the faces do.
-    return _unit(turned)
+    return _boundary_from_interior(surface, v0), n
 
 
 def _boundary_from_interior(surface: Surface, field: np.ndarray) -> np.ndarray:
@@ -497,11 +504,6 @@ def _boundary_from_interior(surface: Surface, field: np.ndarray) -> np.ndarray:
         known[todo[fixed]] = True
     n = surface.normals
     return _unit(out - np.einsum("ij,ij->i", out, n)[:, None] * n)
-
-
-@lru_cache(maxsize=8)
-def _vector_heat(surface: Surface) -> pp3d.MeshVectorHeatSolver:
-    return pp3d.MeshVectorHeatSolver(surface.vertices, surface.faces)
 
 
 def _off_surface(surface: Surface, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

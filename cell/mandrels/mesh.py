@@ -231,11 +231,19 @@ class MeshMandrel(Mandrel):
         return (q.distance <= tol) & mask[q.patch]
 
     def boundaries(self, resolution: float = 0.002) -> list[np.ndarray]:
-        """The boundary loops of the layup triangles (edges used by exactly one of them)."""
+        """The boundary loops of the layup triangles (edges used by exactly one of them), at the mesh's own
+        resolution (read-only arrays, found once per mandrel: the tow quality asks for them per ply)."""
+        return list(self._layup_boundaries)
+
+    @cached_property
+    def _layup_boundaries(self) -> tuple[np.ndarray, ...]:
         faces = self.trimesh.faces[self.layup_faces]
         edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
         once = trimesh.grouping.group_rows(edges, require_count=1)
-        return [self.trimesh.vertices[c] for c in chain_edges(edges[once])]
+        loops = tuple(self.trimesh.vertices[c] for c in chain_edges(edges[once]))
+        for loop in loops:
+            loop.setflags(write=False)
+        return loops
 
     def mesh(self, resolution: float = 0.002) -> Trimesh:
         """A copy of the loaded mesh (its own resolution)."""

@@ -237,7 +237,8 @@ def corner_normals(mesh: trimesh.Trimesh, crease_angle: float, face_normals: np.
     tri = v[f]
     e_next = tri[:, [1, 2, 0]] - tri  # corner k: towards vertex k + 1
     e_prev = tri[:, [2, 0, 1]] - tri  # corner k: towards vertex k - 1
-    cross = np.cross(e_next, e_prev)
+    # A triangle's corners share one edge cross product, e_next x e_prev = (v1 - v0) x (v2 - v0).
+    cross = np.cross(e_next[:, 0], e_prev[:, 0])[:, None, :]
     scale = np.einsum("fkc,fkc->fk", e_next, e_next) * np.einsum("fkc,fkc->fk", e_prev, e_prev)
     weighted = np.where(scale[..., None] > 0, cross / np.where(scale > 0, scale, 1.0)[..., None], 0.0)
     own = _face_normals(v, f) if face_normals is None else face_normals

@@ -159,7 +159,7 @@ def test_auto_chooses_as_each_strategy_planned_alone_from_scratch(small_panel):
     alone = []
     for s in choose.applicable(small_panel, layup):
         caches = (strategies.layup_surface, strategies.heat_mesh, strategies._index, strategies._tracer)  # noqa: SLF001
-        for cached in (*caches, strategies._vector_heat):  # noqa: SLF001
+        for cached in (*caches, strategies._transported):  # noqa: SLF001
             cached.cache_clear()
         p, report = tows.plan_tows(small_panel, replace(layup, strategy=s))
         tq = tow_quality(small_panel, p, report, roller_compliance=layup.roller_compliance)
