@@ -96,9 +96,10 @@ def test_bowl_meets_the_goals(bowl_run):
     assert np.abs(log["q_actual"] - target).max() < np.deg2rad(1.0)
 
 
-#: mesh.toml's curved panel (convex: it collides as its one exact hull) fails tracking (0.23 mm) and contact
-#: with the pressing roller (README "The roller presses the tows"; not diagnosed yet).
-MESH_PRESSED = pytest.mark.xfail(strict=False, reason="the pressing roller on the curved panel (not diagnosed)")
+#: mesh.toml's curved panel (convex: it collides as its one exact hull) fails tracking (0.12 mm) with the
+#: pressing roller on its edge course, where a segment whose tow is cut touches the part's edge (README "The
+#: roller presses the tows").
+MESH_PRESSED = pytest.mark.xfail(strict=False, reason="the pressing roller on the curved panel's edge course")
 
 
 @pytest.mark.parametrize("name", ["bowl", "plane", pytest.param("mesh", marks=MESH_PRESSED), "y_shape"])
