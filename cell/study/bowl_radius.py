@@ -324,39 +324,34 @@ def _confirm(
     reason is the failure of the smallest radius tried above the answer.
     """
     reason = result.next_reason
+
+    def run(r: float) -> Verdict:
+        return simulate(with_radius(sc, r, result.mode, layout))
+
     r = result.radius
-    bad: float | None = None
+    bad: Verdict | None = None
     for _ in range(tries):
         if r <= 0:
             break
-        v = simulate(with_radius(sc, r, result.mode, layout))
+        v = run(r)
         if v.reachable:
             return dataclasses.replace(result, radius=r, next_reason=reason)
-        reason, bad = v.reason, r
+        reason, bad, bad_r = v.reason, v, r
         r = round(r / resolution - 1) * resolution
     if bad is None:
         return dataclasses.replace(result, radius=0.0, next_reason=reason)
     # None of the first tries is valid: coarse steps down to a valid run, then bisect up to the failure.
-    good: float | None = None
-    r = round((bad - coarse) / resolution) * resolution
+    r = round((bad_r - coarse) / resolution) * resolution
     while r >= lo - 1e-12:
-        v = simulate(with_radius(sc, r, result.mode, layout))
+        v = run(r)
         if v.reachable:
-            good = r
             break
-        reason, bad = v.reason, r
+        bad, bad_r = v, r
         r = round((r - coarse) / resolution) * resolution
-    if good is None:
-        return dataclasses.replace(result, radius=0.0, next_reason=reason)
-    lo_n, hi_n = round(good / resolution), round(bad / resolution)
-    while hi_n - lo_n > 1:
-        mid = (lo_n + hi_n) // 2
-        v = simulate(with_radius(sc, mid * resolution, result.mode, layout))
-        if v.reachable:
-            lo_n = mid
-        else:
-            hi_n, reason = mid, v.reason
-    return dataclasses.replace(result, radius=lo_n * resolution, next_reason=reason)
+    else:
+        return dataclasses.replace(result, radius=0.0, next_reason=bad.reason)
+    lo_n, bad = _bisect(round(r / resolution), round(bad_r / resolution), bad, run, resolution)
+    return dataclasses.replace(result, radius=lo_n * resolution, next_reason=bad.reason)
 
 
 def bowl_radius(
