@@ -565,12 +565,11 @@ def surface_plane_intersection(patch: Patch, abc: np.ndarray, d: float, grid: in
 
 
 def _layup_faces_of(mandrel: MeshMandrel, patches: tuple[int, ...]) -> np.ndarray:
-    """The layup triangles among ``patches`` (a mesh's patches are its triangles): the mandrel's own
-    array when they are its layup patches (no set operation on 10^5 indices, and the AABB tree over them
-    is found without hashing them)."""
-    if patches is mandrel.layup_patches:
-        return mandrel.layup_faces
-    return np.intersect1d(np.asarray(patches, int), mandrel.layup_faces)
+    """The layup triangles among ``patches`` (a mesh's patches are its triangles), without a set operation
+    on 10^5 indices when they are the layup patches (`MeshMandrel.faces_of`)."""
+    faces = mandrel.faces_of(patches)
+    assert faces is not None
+    return faces if faces is mandrel.layup_faces else np.intersect1d(faces, mandrel.layup_faces)
 
 
 def plane_cut(mandrel: Mandrel, abc: np.ndarray, d: float, patches: tuple[int, ...]) -> list[np.ndarray]:
@@ -607,7 +606,7 @@ class Walk:
 def _allowed_mask(mandrel: Mandrel, patches: tuple[int, ...]) -> np.ndarray:
     n = len(mandrel.trimesh.faces) if isinstance(mandrel, MeshMandrel) else len(mandrel.patches)
     mask = np.zeros(n, bool)
-    mask[_layup_faces_of(mandrel, patches) if isinstance(mandrel, MeshMandrel) else list(patches)] = True
+    mask[mandrel.faces_of(patches) if isinstance(mandrel, MeshMandrel) else list(patches)] = True
     return mask
 
 

@@ -194,7 +194,10 @@ class MeshMandrel(Mandrel):
             f"not averaged across edges sharper than {np.degrees(self.crease_angle):.4g} deg"
         )
 
-    def _faces_of(self, patches: tuple[int, ...] | np.ndarray | None) -> np.ndarray | None:
+    def faces_of(self, patches: tuple[int, ...] | np.ndarray | None) -> np.ndarray | None:
+        """The triangle indices of ``patches`` (None: None, every triangle); the mandrel's own `layup_faces`
+        array when they are its `layup_patches` (no conversion of 10^5 indices, and the AABB tree over
+        them is found without hashing them)."""
         if patches is None:
             return None
         if patches is self.layup_patches:
@@ -212,7 +215,7 @@ class MeshMandrel(Mandrel):
         The normal is the smooth one (`crease_angle`); the sign refers to the whole solid.
         """
         p = as_batch(points, (3,), "points")
-        c = self.index.closest(p, self._faces_of(patches))
+        c = self.index.closest(p, self.faces_of(patches))
         dist = c.distance
         if signed:
             whole = c if patches is None else self.index.closest(p)
