@@ -63,9 +63,10 @@ def across_width(
     segment's surface at its contact: MuJoCo's contact point (midway between the segment and the mandrel's
     collision geometry) moved half the contact distance along the part's normal. On an exact collision
     geometry it is the contact's distance (negative: the soft contact's penetration); on a convex
-    decomposition it adds the pieces' deviation from the part there. The
-    normal error is the angle between the part's normal at the segment's contact point, seen from the tool,
-    and the part's normal at the same point of the planned tool (the contact point carried from the
+    decomposition it adds the pieces' deviation from the part there.
+
+    The normal error is the angle between the part's normal at the segment's contact point, seen from the
+    tool, and the part's normal at the same point of the planned tool (the contact point carried from the
     simulated tool pose to the planned one), seen from the planned tool: the part's own normals (exact or
     smooth, as at the centre; not MuJoCo's contact normal, which its convex solver gives to about
     0.05 deg). A wide roller on a doubly curved or twisted part is not normal to it under its outer

@@ -72,8 +72,7 @@ def near_misses(
     if skip is not None:
         allowed &= ~skip[np.ix_(arm, plat)]
     data = mujoco.MjData(model)
-    r_arm, r_plat = model.geom_rbound[arm], model.geom_rbound[plat]
-    reach = r_arm[:, None] + r_plat[None, :] + clearance
+    reach = model.geom_rbound[arm][:, None] + model.geom_rbound[plat][None, :] + clearance
     fromto = np.zeros(6)
     seen: dict[tuple[int, int], list[float]] = {}
 
