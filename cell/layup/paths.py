@@ -735,7 +735,7 @@ def _resample(
     return out
 
 
-def _frames(points: np.ndarray, normals: np.ndarray, tangents: np.ndarray | None = None) -> np.ndarray:
+def course_frames(points: np.ndarray, normals: np.ndarray, tangents: np.ndarray | None = None) -> np.ndarray:
     """Paper Eq. 28 frames (K, 3, 3) from points, normals and (optionally) tangents."""
     if tangents is None:
         tangents = np.gradient(points, axis=0) if len(points) > 1 else np.array([[1.0, 0.0, 0.0]])
@@ -755,7 +755,7 @@ def _make_course(
     mandrel: Mandrel, pts: np.ndarray, direction: np.ndarray, stage: float, patches: tuple[int, ...]
 ) -> _Course:
     n = mandrel.query(pts, signed=False, patches=patches).normal
-    fr = _frames(pts, n)
+    fr = course_frames(pts, n)
     nominal = _project_tangent(np.broadcast_to(direction, pts.shape), n)
     return _Course(pts, fr, np.full(len(pts), stage), Motion.ARM, nominal)
 
@@ -815,7 +815,7 @@ def _parallel(
             # Every point of every course of this level walks one course width along its e3 (one batch).
             runs, tangents = [], []
             if current:
-                frames = [_frames(c, mandrel.query(c, signed=False, patches=patches).normal) for c in current]
+                frames = [course_frames(c, mandrel.query(c, signed=False, patches=patches).normal) for c in current]
                 fr = np.concatenate(frames)
                 off = walk(mandrel, np.concatenate(current), side * fr[:, :, 2], w, patches, step=step)
                 cuts = np.cumsum([len(c) for c in current])[:-1]
@@ -916,7 +916,7 @@ def _circle_course(patch: Patch, u: float, spacing: float, radius_of_circle: flo
     pts = patch.point(uu, phi)
     nrm = patch.normal(uu, phi)
     e_phi = np.column_stack([-np.sin(phi), np.cos(phi), np.zeros_like(phi)])
-    fr = _frames(pts, nrm, e_phi)
+    fr = course_frames(pts, nrm, e_phi)
     return _Course(pts, fr, -phi, Motion.STAGE, fr[:, :, 0])
 
 
@@ -1076,7 +1076,7 @@ def _geodesic_dome(bowl: Bowl, layup: Layup, angle: float) -> list[_Course]:
         nrm = np.column_stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
         pts = centre + r * nrm
         tangent = np.column_stack([-np.cos(theta) * np.cos(phi), -np.cos(theta) * np.sin(phi), np.sin(theta)])
-        fr = _frames(pts, nrm, tangent)
+        fr = course_frames(pts, nrm, tangent)
         # The nearest courses of higher rank on either side (course 0 closes the circle).
         left = next((j for j in range(i - 1, -1, -1) if ranks[j] > ranks[i]), 0)
         right = next((j for j in range(i + 1, n) if ranks[j] > ranks[i]), n)
@@ -1111,7 +1111,7 @@ def _radial_flange(bowl: Bowl, layup: Layup, angle: float) -> list[_Course]:
         c, si = np.cos(phi), np.sin(phi)
         pts = np.column_stack([rho * c, rho * si, np.full_like(rho, top)])
         nrm = np.tile([0.0, 0.0, 1.0], (len(rho), 1))
-        fr = _frames(pts, nrm, np.tile([-c, -si, 0.0], (len(rho), 1)))
+        fr = course_frames(pts, nrm, np.tile([-c, -si, 0.0], (len(rho), 1)))
         v = (k & -k).bit_length() - 1 if k else levels
         converge = None
         if v < levels:  # a course between two of higher rank, 2^v positions away on either side
@@ -1143,7 +1143,7 @@ def _spiral(patch: Patch, u_start: float, u_end: float, du_per_turn: float, spac
     phi = np.interp(np.linspace(0, s[-1], m + 1), s, phi)
     u = u_of(phi)
     pts, nrm = patch.point(u, phi), patch.normal(u, phi)
-    fr = _frames(pts, nrm, np.gradient(pts, axis=0))
+    fr = course_frames(pts, nrm, np.gradient(pts, axis=0))
     hoop = _project_tangent(np.column_stack([-np.sin(phi), np.cos(phi), np.zeros_like(phi)]), nrm)
     return _Course(pts, fr, -phi, Motion.BOTH, hoop)
 
@@ -1210,7 +1210,7 @@ def _y_wrap(y: YShape, layup: Layup) -> list[tuple[int, _Course]]:
             pts, nrm, nom, stage, motion = (
                 np.concatenate([pc[k][m] for pc, m in zip(pieces, keep, strict=True)]) for k in range(5)
             )
-            fr = _frames(pts, nrm)
+            fr = course_frames(pts, nrm)
             out.append((3 * cycle + i, _Course(pts, fr, stage, motion, nom)))
     return out
 
@@ -1346,7 +1346,7 @@ def _y_top(y: YShape, layup: Layup) -> list[tuple[int, _Course]]:
 
         def at(s: np.ndarray) -> tuple[np.ndarray, ...]:
             pts, nrm = pa.point(s, np.full_like(s, psi)), pa.normal(s, np.full_like(s, psi))
-            return pts, _frames(pts, nrm, np.broadcast_to(a if outward else -a, nrm.shape))
+            return pts, course_frames(pts, nrm, np.broadcast_to(a if outward else -a, nrm.shape))
 
         return at
 
@@ -1364,7 +1364,7 @@ def _y_top(y: YShape, layup: Layup) -> list[tuple[int, _Course]]:
             dc = -np.sin(theta)[:, None] * d_s + np.cos(theta)[:, None] * u
             nrm = np.cos(delta) * c + np.sin(delta) * g
             pts = n_ctr + rn * nrm
-            return pts, _frames(pts, nrm, dc)
+            return pts, course_frames(pts, nrm, dc)
 
         big = float(np.arccos(np.clip(d_s @ d_d, -1, 1)))
         c_mid = np.cos(big / 2) * d_s + np.sin(big / 2) * u
@@ -1518,7 +1518,7 @@ def _strategy_courses(mandrel: Mandrel, layup: Layup, strategy: str, angle: floa
         pts[[0, -1]] = mandrel.query(pts[[0, -1]], signed=False, patches=patches).point
         n = mandrel.query(pts, signed=False, patches=patches).normal
         nom = _project_tangent(nominal[np.asarray(cKDTree(line).query(pts)[1])], n)
-        out.append(_Course(pts, _frames(pts, n), np.full(len(pts), -angle), Motion.ARM, nom))
+        out.append(_Course(pts, course_frames(pts, n), np.full(len(pts), -angle), Motion.ARM, nom))
     return out
 
 
@@ -1911,6 +1911,7 @@ __all__ = [
     "ToolPath",
     "CONVERGE_TOP",
     "Walk",
+    "course_frames",
     "cutting_plane",
     "layup_from_table",
     "meridian_width",

@@ -27,7 +27,15 @@ from scipy.spatial import cKDTree
 from cell.layup import conformity, paths
 from cell.layup.paths import ToolPath
 from cell.layup.plies import PlyRules
-from cell.layup.towlines import PathLines, active_mask, centrelines, lateral_lines, offsets, path_lines
+from cell.layup.towlines import (
+    PathLines,
+    active_mask,
+    centrelines,
+    lateral_lines,
+    offset_lines,
+    offsets,
+    path_lines,
+)
 from cell.mandrels import Mandrel, Plate
 
 #: Where the coverage rule is 0 % or 100 %, a tow is laid where the fraction of its width inside the
@@ -520,6 +528,12 @@ def layout(
 ) -> tuple[ToolPath, TowReport]:
     """Tow adds and cuts of a course-level program under its plies' rules (`ToolPath.rules`).
 
+    A course whose roller would hang past the edge of the layup surface (the mould's edge) while it
+    lays, beside tows that lay nothing there, is first moved across itself by those whole tows towards
+    the tows it lays, and every course laid out again (`_onto_the_surface`): its laid tows lie where they
+    did, the roller rides on the surface (an overhanging segment dips past the edge and pushes the roller
+    sideways off it), and the tows it now holds over its neighbour are not laid.
+
     Args:
         mandrel: The mandrel.
         path: The course-level program (`cell.layup.paths.plan`).
@@ -530,6 +544,20 @@ def layout(
             laid point can steer tighter there than at the course's sampling. Such a point's course points
             are dropped too and the tows laid out again, until the program has none.
     """
+    program, report, pieces = _layout(mandrel, path, roller_compliance, steer, None)
+    moved = _onto_the_surface(mandrel, path, pieces)
+    if moved is None:
+        return program, report
+    path, keep, decisions = moved
+    program, report, _ = _layout(mandrel, path, roller_compliance, steer, keep)
+    report = replace(report, decisions=tuple(decisions) + report.decisions)
+    return replace(program, notes=report.as_dict(path.tows)), report
+
+
+def _layout(
+    mandrel: Mandrel, path: ToolPath, roller_compliance: float | None, steer: bool, keep: np.ndarray | None
+) -> tuple[ToolPath, TowReport, list[dict]]:
+    """`layout` of the courses as they are; ``keep`` (M, T): the tows that may be laid at all (None: every one)."""
     steering_ok = np.ones((len(path.points), path.tows), bool)
     roller_ok = np.ones((len(path.points), path.tows), bool)
     # Every tow's edges and centre at every point, once: the boundary, steering and roller use them all.
@@ -539,13 +567,82 @@ def layout(
     if roller_compliance is not None and len(path.points):
         roller_ok = conformity.tow_roller_gaps(mandrel, path, lines) <= roller_compliance
     while True:
-        program, report, pieces = _laid_out(mandrel, path, lines, steering_ok, roller_ok)
+        program, report, pieces = _laid_out(mandrel, path, lines, steering_ok, roller_ok, keep)
         if not steer:
-            return program, report
+            return program, report, pieces
         worse = _over_steered(mandrel, path, program, pieces) & steering_ok
         if not worse.any():  # each pass drops at least one more point: this ends
-            return program, report
+            return program, report, pieces
         steering_ok = steering_ok & ~worse
+
+
+def _onto_the_surface(
+    mandrel: Mandrel, path: ToolPath, pieces: list[dict]
+) -> tuple[ToolPath, np.ndarray, list[dict]] | None:
+    """The courses moved so that their rollers stay on the layup surface, as `layout` says; None: none moves.
+
+    A laid course (``pieces``, `_laid_out`'s) whose roller edge on one side leaves the surface somewhere
+    along its laid stretch (the surface ends before the offset of half the course width, `PathLines.stop`),
+    and whose tows on that side lay nothing, is moved by as many tow widths as lay nothing there towards the
+    other side, its points offset across the course along the surface and its frames taken there (both
+    edges off the surface: by half the difference, so the laid tows sit in the middle). Tow j of the moved
+    course lies where tow j + k lay (k tows moved along e3); a tow with no such tow (k of them, on the side
+    it moved towards: over its neighbour, which lays there) is not laid. Only plies that feed every tow
+    move (a narrower feed already centres the tows it lays).
+
+    Returns:
+        The moved program, (M, T) the tows that may be laid, and the planner's decision for each move.
+    """
+    tows, w = path.tows, path.tow_width
+    if tows < 2 or not pieces:
+        return None
+    lines = path_lines(mandrel, path)
+    rules = path.rules or (PlyRules(),) * len(path.ply_angles)
+    points, frames, arc = path.points.copy(), path.frames.copy(), path.arc_length.copy()
+    keep = np.ones((len(points), tows), bool)
+    decisions = []
+    patches = tuple(mandrel.layup_patches)
+    for piece in pieces:
+        sel, ply = piece["sel"], piece["ply"]
+        if not active_mask(tows, rules[min(ply, len(rules) - 1)].active_tows).all():
+            continue
+        laid = np.flatnonzero([bool(iv) for iv in piece["intervals"]])
+        if not len(laid):
+            continue
+        s = path.arc_length[sel]
+        stretch = sel[(s >= piece["lo"] - 1e-12) & (s <= piece["hi"] + 1e-12)]
+        off = np.isfinite(lines.stop[stretch][:, [0, 2 * tows]]).any(axis=0)  # the -e3 and +e3 roller edges
+        free_lo, free_hi = int(laid[0]), int(tows - 1 - laid[-1])
+        if off[0] and off[1]:
+            k = (free_lo - free_hi) // 2
+        elif off[0]:
+            k = free_lo
+        elif off[1]:
+            k = -free_hi
+        else:
+            continue
+        if k == 0:
+            continue
+        moved = offset_lines(mandrel, points[sel], frames[sel], np.array([k * w]), step=0.5 * w).end[:, 0]
+        normals = mandrel.query(moved, signed=False, patches=patches).normal
+        points[sel] = moved
+        frames[sel] = paths.course_frames(moved, normals, frames[sel][:, :, 0])
+        arc[sel] = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(moved, axis=0), axis=1))]
+        j = np.arange(tows)
+        keep[sel] = ((j + k >= 0) & (j + k < tows))[None]
+        decisions.append(
+            {
+                "course": int(path.course[sel[0]]),
+                "ply": ply,
+                "decision": "course moved across itself by whole tows to keep the roller on the layup surface; "
+                "the tows it holds over its neighbour are not laid",
+                "shift_mm": 1e3 * k * w,
+                "tows": np.flatnonzero(~keep[sel[0]]).tolist(),
+            }
+        )
+    if not decisions:
+        return None
+    return replace(path, points=points, frames=frames, arc_length=arc), keep, decisions
 
 
 def _over_steered(mandrel: Mandrel, path: ToolPath, program: ToolPath, pieces: list[dict]) -> np.ndarray:
@@ -568,13 +665,19 @@ def _over_steered(mandrel: Mandrel, path: ToolPath, program: ToolPath, pieces: l
 
 
 def _laid_out(
-    mandrel: Mandrel, path: ToolPath, lines: PathLines, steering_ok: np.ndarray, roller_ok: np.ndarray
+    mandrel: Mandrel,
+    path: ToolPath,
+    lines: PathLines,
+    steering_ok: np.ndarray,
+    roller_ok: np.ndarray,
+    keep: np.ndarray | None = None,
 ) -> tuple[ToolPath, TowReport, list[dict]]:
-    """`layout` with the process limits' verdicts at every course point (M, T): the program, its report and
-    its pieces (the courses laid, `_assemble`'s input)."""
+    """`layout` with the process limits' verdicts at every course point (M, T) and the tows that may be laid
+    at all (``keep``, None: every one): the program, its report and its pieces (the courses laid,
+    `_assemble`'s input)."""
     tows = path.tows
     decisions: list[dict] = []
-    feasible = steering_ok & roller_ok
+    feasible = steering_ok & roller_ok if keep is None else steering_ok & roller_ok & keep
     rules = path.rules or (PlyRules(),) * len(path.ply_angles)
     converge = convergence_cuts(mandrel, path, feasible & _fed_everywhere(path, rules))
     ok = feasible
