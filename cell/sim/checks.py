@@ -142,9 +142,9 @@ def collisions(
     """
     skip = roller.compaction_pairs(model) if skip is None else skip
     geom, dist = data.contact.geom, data.contact.dist
-    # A contact found within a margin but short of touching (its distance at or beyond margin - gap) is
-    # not active: the segments look from `roller.SEGMENT_MARGIN` away.
-    active = dist < data.contact.includemargin
+    # A contact found in a geom's detection buffer (MuJoCo's gap) but short of its margin is not active:
+    # the segments look from `roller.SEGMENT_GAP_BUFFER` away.
+    active = data.contact.exclude == 0
     return [
         (geom_label(model, geom[i, 0]), geom_label(model, geom[i, 1]), float(dist[i]))
         for i in np.flatnonzero(~skip[geom[:, 0], geom[:, 1]] & active)

@@ -27,11 +27,11 @@ CONTACT_SITE = "roller_contact"
 SEGMENT_CONTYPE = 8
 #: Gap between neighbouring segments [m]: they never touch each other.
 SEGMENT_GAP = 2e-4
-#: Contact margin and gap of a segment [m], equal: contacts are found within this distance and press
-#: only once they touch. MuJoCo's convex solver misses a contact microns deep now and then (a segment
-#: resting 2.4 µm into a convex piece read no contact for a step, fell free and struck 0.16 mm deep);
-#: looking from a margin away it finds the distance, and the depth, every time.
-SEGMENT_MARGIN = 1e-5
+#: Contact detection buffer (MuJoCo's `gap`) of a segment [m]: its contacts are looked for from this far
+#: away, and press only once they touch (the margin stays 0). MuJoCo's convex solver misses a contact
+#: microns deep now and then (a segment resting 2.4 µm into a convex piece read no contact for a step,
+#: fell free and struck 0.16 mm deep); looking from a gap away it finds the distance, and the depth.
+SEGMENT_GAP_BUFFER = 1e-5
 #: Segment travel on its slide [m], and the deflection at which it carries its share of the set force.
 TRAVEL = 10e-3
 NOMINAL_DEFLECTION = 4e-3
@@ -139,8 +139,7 @@ def add_to_head(head: mujoco.MjSpec, roller: Roller, axle: np.ndarray) -> None:
             # so the contact is frictionless (condim 1; priority makes the segment's condim win).
             condim=1,
             priority=1,
-            margin=SEGMENT_MARGIN,
-            gap=SEGMENT_MARGIN,
+            gap=SEGMENT_GAP_BUFFER,
             # The contact is the stiff side of the series pair: the silicone is the spring above.
             solref=(0.002, 1.0),
             solimp=(0.99, 0.999, 1e-4, 0.5, 2.0),
