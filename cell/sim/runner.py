@@ -165,8 +165,12 @@ def run(
     ctrl = q_cmd + ((kv + damping) / kp - hold) * qd_cmd
     # Inertia feed-forward for the stage: its mass-matrix entry is the inertia about its axis of everything
     # it turns (a heavy mandrel would otherwise lag by I q̈ / kp while it speeds up and slows down).
-    qdd_cmd = np.gradient(qd_cmd[:, 12], dt)
-    ctrl[:, 12] += stage_inertia(cell) * qdd_cmd / kp[12]
+    qdd_cmd = np.gradient(qd_cmd, dt, axis=0)
+    ctrl[:, 12] += stage_inertia(cell) * qdd_cmd[:, 12] / kp[12]
+    # ... and for the arm, its inverse dynamics along the program without gravity (the servos' gravity
+    # compensation holds that): M(q) q̈ + c(q, q̇) q̇, or it lags by that over kp where it speeds up, slows
+    # down and turns (0.1 mm along the course where a course starts at 1 m/s²).
+    ctrl[:, :6] += arm_inertia_torques(cell, q_cmd[:, :6], qd_cmd[:, :6], qdd_cmd[:, :6]) / kp[:6]
     # Gravity feed-forward for the cranks (the arm has its own through actuatorgravcomp): the torques that
     # hold the platform, stage and mandrel, expressed as a target offset τ / kp.
     ctrl[:, 6:12] += (
@@ -353,6 +357,35 @@ def stage_inertia(cell: Workcell) -> float:
     mujoco.mj_fullM(model, data, full)
     dof = model.jnt_dofadr[model.joint("platform/stage/stage").id]
     return float(full[dof, dof])
+
+
+def arm_inertia_torques(cell: Workcell, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+    """The arm's joint torques that move it along (q, q̇, q̈), gravity left out, (K, 6) [N m].
+
+    Recursive Newton-Euler (`mj_rne`) on the controller's model, plus the joints' armature, the arm in the
+    program's state and the rest of the cell at home (the arm is a tree of its own, so nothing else enters
+    its rows; the roller's segments ride on their slides). Where the arm stands still the torques are zero
+    and not computed.
+    """
+    model = cell.model
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    qadr, dof = cell.joint_qpos[:6], model.jnt_dofadr[model.actuator_trnid[cell.actuators[:6], 0]]
+    out = np.zeros((len(q), 6))
+    full, still = np.zeros(model.nv), np.zeros(model.nv)
+    for k in np.flatnonzero(np.any(qd != 0.0, axis=1) | np.any(qdd != 0.0, axis=1)):
+        data.qpos[qadr] = q[k]
+        data.qvel[:] = 0.0
+        data.qacc[:] = 0.0
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        mujoco.mj_comVel(model, data)
+        mujoco.mj_rne(model, data, 0, still)  # gravity alone
+        data.qvel[dof], data.qacc[dof] = qd[k], qdd[k]
+        mujoco.mj_comVel(model, data)
+        mujoco.mj_rne(model, data, 1, full)
+        out[k] = (full - still)[dof]
+    return out + model.dof_armature[dof] * qdd  # the motors' reflected inertia, which Newton-Euler leaves out
 
 
 def platform_gravity_torques(cell: Workcell, q: np.ndarray, top: np.ndarray) -> np.ndarray:

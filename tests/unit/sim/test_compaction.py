@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 
 import mujoco
@@ -13,7 +14,7 @@ from cell.layup import towlines
 from cell.math import se3
 from cell.planning.program import Program
 from cell.robots import vp6242
-from cell.sim import compaction, roller
+from cell.sim import compaction, roller, runner
 from cell.sim.workcell import CellConfig, compile_cell
 
 
@@ -132,3 +133,30 @@ def test_the_stage_feed_forward_balances_the_push_mujoco_applies_to_the_mandrel(
     dof = model.jnt_dofadr[np.flatnonzero(model.jnt_qposadr == cell.stage_qpos)[0]]
     assert abs(qfrc[dof]) > 0.1  # the push does turn the stage here
     assert tau[0] == pytest.approx(-qfrc[dof], rel=1e-9, abs=1e-12)
+
+
+def test_the_arm_feed_forward_is_its_inverse_dynamics_without_gravity() -> None:
+    # The torques are M(q) q̈ + c(q, q̇) of the arm's joints (the roller's segments held on their slides),
+    # with M and c from MuJoCo's forward pass on the cell with gravity off (the servos' compensation holds
+    # it): Newton-Euler and the mass matrix agree, velocity terms included.
+    cell = compile_cell(CellConfig(mandrel=mandrels.Plate()))
+    rng = np.random.default_rng(3)
+    q = np.asarray(vp6242.HOME)[None] + 0.3 * rng.standard_normal((3, 6))
+    qd, qdd = 0.8 * rng.standard_normal((3, 6)), 2.0 * rng.standard_normal((3, 6))
+    qd[0] = 0.0  # at rest: M q̈ alone
+    tau = runner.arm_inertia_torques(cell, q, qd, qdd)
+    free = copy.copy(cell.model)
+    free.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_GRAVITY)
+    data = mujoco.MjData(free)
+    dof = free.jnt_dofadr[free.actuator_trnid[cell.actuators[:6], 0]]
+    full = np.zeros((free.nv, free.nv))
+    for k in range(3):
+        mujoco.mj_resetDataKeyframe(free, data, free.key("home").id)
+        data.qpos[cell.joint_qpos[:6]], data.qvel[dof] = q[k], qd[k]
+        mujoco.mj_forward(free, data)
+        mujoco.mj_fullM(free, data, full)
+        expected = full[np.ix_(dof, dof)] @ qdd[k] + data.qfrc_bias[dof]
+        np.testing.assert_allclose(tau[k], expected, rtol=1e-9, atol=1e-9)
+    assert np.abs(tau[0]).max() > 0.1  # it moves the arm: not a vacuous zero
+    # Standing still, no torque.
+    assert not runner.arm_inertia_torques(cell, q, 0 * qd, 0 * qdd).any()
