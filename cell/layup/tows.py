@@ -587,8 +587,9 @@ def _onto_the_surface(
     other side, its points offset across the course along the surface and its frames taken there (both
     edges off the surface: by half the difference, so the laid tows sit in the middle). Tow j of the moved
     course lies where tow j + k lay (k tows moved along e3); a tow with no such tow (k of them, on the side
-    it moved towards: over its neighbour, which lays there) is not laid. Only plies that feed every tow
-    move (a narrower feed already centres the tows it lays).
+    it moved towards: over its neighbour, which lays there) is not laid. Only the arm's courses (`Motion.ARM`:
+    parallel courses, whose neighbours lie beside them) of plies that feed every tow move (a narrower feed
+    already centres the tows it lays; a circle or spiral the stage turns is placed by its latitude).
 
     Returns:
         The moved program, (M, T) the tows that may be laid, and the planner's decision for each move.
@@ -605,6 +606,8 @@ def _onto_the_surface(
     for piece in pieces:
         sel, ply = piece["sel"], piece["ply"]
         if not active_mask(tows, rules[min(ply, len(rules) - 1)].active_tows).all():
+            continue
+        if np.any(path.motion[sel] != paths.Motion.ARM):  # a circle the stage turns keeps its place
             continue
         laid = np.flatnonzero([bool(iv) for iv in piece["intervals"]])
         if not len(laid):
