@@ -192,8 +192,10 @@ def _decompose_row(repeats: int) -> Row:
             samples.append(time.perf_counter() - t0)
             cpu.append(time.process_time() - c0)
         hit = convex.decompose(mandrel.trimesh, cache=Path(tmp) / "0")
-        top = mandrel.trimesh.triangles[mandrel.layup_faces]
-        deviation = convex.deviation(pieces, np.concatenate([top.reshape(-1, 3), top.mean(axis=1)]))
+        mesh, faces = mandrel.trimesh, mandrel.layup_faces
+        top = mesh.triangles[faces]
+        normals = np.concatenate([mesh.vertex_normals[mesh.faces[faces]].reshape(-1, 3), mesh.face_normals[faces]])
+        deviation = convex.deviation(pieces, np.concatenate([top.reshape(-1, 3), top.mean(axis=1)]), normals)
         panel = MeshMandrel(str(scenarios_path() / "meshes" / "curved_panel.stl"))
         t0 = time.perf_counter()
         convex.decompose(panel.trimesh, cache=Path(tmp) / "panel", prebuilt=False)

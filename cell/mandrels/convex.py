@@ -32,15 +32,15 @@ import coacd
 import igl
 import numpy as np
 import trimesh
-from scipy.spatial import ConvexHull
+from scipy.spatial import ConvexHull, HalfspaceIntersection
 
 from cell import resources
 from cell.math import as_batch
 
 #: Environment variable that overrides the cache folder.
 CACHE_ENV = "CELL_CACHE_DIR"
-#: Layout version of a cache entry; a change makes every old entry a miss.
-FORMAT = 1
+#: Version of an entry's layout and of the refinement that made it; a change makes every old entry a miss.
+FORMAT = 2
 
 
 @dataclass(frozen=True)
@@ -60,6 +60,10 @@ class Settings:
             vertices and face centroids inside it is cut in two, again and again (`_refine`) [m]: half the
             0.1 mm contact-error tolerance of the scenarios (scenarios/README.md).
         max_pieces: The refinement stops at this many pieces.
+        overlap: Each piece then grows this far across its cut faces into its neighbours (`_overlap`) [m]:
+            a few times the contact's depth, well under a roller segment.
+        bury: ...buried this far below the surface there [m]: more than a pressed segment's depth in the
+            pieces (about 3 µm at 8 N) plus CoACD's rounding of the surface (up to 6 µm below it).
     """
 
     threshold: float = 0.02
@@ -68,8 +72,10 @@ class Settings:
     mcts_max_depth: int = 3
     resolution: int = 2000
     seed: int = 0
-    tolerance: float = 5e-5
-    max_pieces: int = 256
+    tolerance: float = 2.5e-5
+    max_pieces: int = 512
+    overlap: float = 2e-3
+    bury: float = 2e-5
 
 
 #: The settings mesh mandrels collide with.
@@ -254,16 +260,34 @@ def _segment_hits(a: np.ndarray, b: np.ndarray, tri: np.ndarray) -> np.ndarray:
     return a[si] + t[hit][:, None] * (b - a)[si]
 
 
-def _depth(samples: np.ndarray, planes: np.ndarray) -> np.ndarray:
-    """Depth (S,) [m] of the samples inside the convex region (negative outside), in blocks of
-    `_BLOCK` samples: (block, K) floats at a time."""
-    return np.concatenate(
-        [
-            -(samples[i : i + _BLOCK] @ planes[:, :3].T + planes[:, 3]).max(axis=1)
-            for i in range(0, len(samples), _BLOCK)
-        ]
-        or [np.zeros(0)]
-    )
+def _interval(points: np.ndarray, normals: np.ndarray, planes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where the lines p + t n (points, unit normals (N, 3)) run inside the convex region ``planes`` (K, 4):
+    t from (N,) to (N,) [m] (from > to: they miss it)."""
+    a = normals @ planes[:, :3].T  # (N, K): the line's rate across each plane
+    c = points @ planes[:, :3].T + planes[:, 3]  # its value at t = 0 (<= 0 inside)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -c / a
+    t_from = np.where(a < -1e-12, t, -np.inf).max(axis=1)
+    t_to = np.where(a > 1e-12, t, np.inf).min(axis=1)
+    parallel_out = ((np.abs(a) <= 1e-12) & (c > _EPS)).any(axis=1)
+    return np.where(parallel_out, np.inf, t_from), np.where(parallel_out, -np.inf, t_to)
+
+
+def _standing(samples: np.ndarray, normals: np.ndarray, planes: np.ndarray) -> np.ndarray:
+    """How far the convex region's surface stands above each sample inside it along the sample's outward
+    normal (S,) [m] (-inf for a sample outside it), in blocks of `_BLOCK` samples.
+
+    The roller meets the collision surface along the part's normal: this is the height it rides above
+    the true surface there. (The depth in the region, the distance to its nearest face, is near a cut the
+    distance to the cut's face, not to the top: it read a piece standing 0.17 mm over the 400 mm twist as
+    within 0.05 mm.)"""
+    out = []
+    for i in range(0, len(samples), _BLOCK):
+        p, n = samples[i : i + _BLOCK], normals[i : i + _BLOCK]
+        t_from, t_to = _interval(p, n, planes)
+        inside = (t_from <= _EPS) & (t_to >= -_EPS)
+        out.append(np.where(inside, np.maximum(t_to, 0.0), -np.inf))
+    return np.concatenate(out) if out else np.zeros(0)
 
 
 def _refine(
@@ -271,15 +295,18 @@ def _refine(
 ) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
     """Cut every piece whose surface stands more than ``settings.tolerance`` above the mesh in two.
 
-    A piece P is the hull of a part of the solid, so the solid's part inside P has P as its hull, and a
-    plane through P's deepest surface sample splits it into the hulls of the solid inside either half
-    (`_clip`): their union still holds the solid, and each lies inside P. Of the three principal axes of
-    P's vertices, the cut's normal is the one that leaves the smaller largest depth.
+    How far a piece stands above the mesh is measured at the mesh's vertices and face centroids inside
+    it, along their outward normals (`_standing`). A piece P is the hull of a part of the solid, so the
+    solid's part inside P has P as its hull, and a plane through the sample P stands highest above splits
+    it into the hulls of the solid inside either half (`_clip`): their union still holds the solid, and
+    each lies inside P. Of the three principal axes of P's vertices, the cut's normal is the one that
+    leaves the lower highest standing.
 
     Returns:
         Per piece, its hull's vertices and triangles.
     """
     samples = np.concatenate([mesh.vertices, mesh.triangles_center])
+    normals = np.concatenate([mesh.vertex_normals, mesh.face_normals])
     done: list[np.ndarray] = []
     todo = list(pieces)
     while todo:
@@ -287,8 +314,9 @@ def _refine(
         planes = _planes(piece)
         # Only the samples in the piece's box can be inside it, or inside its halves.
         lo, hi = piece.min(axis=0) - 1e-6, piece.max(axis=0) + 1e-6
-        local = samples[np.all((samples >= lo) & (samples <= hi), axis=1)]
-        depth = _depth(local, planes)
+        box = np.all((samples >= lo) & (samples <= hi), axis=1)
+        local, local_n = samples[box], normals[box]
+        depth = _standing(local, local_n, planes)
         if len(local) == 0 or depth.max() <= settings.tolerance or len(done) + len(todo) + 2 > settings.max_pieces:
             done.append(piece)
             continue
@@ -306,15 +334,68 @@ def _refine(
                     halves.append(part)
             if len(halves) < 2:
                 continue
-            worst = max(float(_depth(local, _planes(h)).max()) for h in halves)
+            worst = max(float(_standing(local, local_n, _planes(h)).max()) for h in halves)
             if best is None or worst < best[0]:
                 best = (worst, halves)
         if best is None:
             done.append(piece)
             continue
         todo.extend(best[1])
-    hulls = [ConvexHull(p) for p in done]
+    return _hulls(done)
+
+
+def _hulls(pieces: list[np.ndarray]) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+    """Per piece (its points), its hull's vertices and outward triangles."""
+    hulls = [ConvexHull(p) for p in pieces]
     return tuple(h.points[h.vertices] for h in hulls), tuple(_faces(h) for h in hulls)
+
+
+def _overlap(
+    mesh: trimesh.Trimesh, vertices: tuple[np.ndarray, ...], settings: Settings
+) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+    """Each piece grown across its cut faces into its neighbours, `settings.overlap` deep and buried
+    `settings.bury` below the surface there, so that no cut face meets the surface.
+
+    Two pieces that meet at a cut share its face, and its edge on the surface: a roller segment pressed
+    into one of them (microns: the contact is soft) reaches through the other's cut face there, and MuJoCo
+    gives that contact the smallest way out, sideways through the cut. The segment's end then rides on the
+    cut as on a wall, and its rim knocks on every cut it rolls over: the compound collider's internal
+    edges (the CoACD issue "internal overlap"). Grown, a piece's cut face lies inside its neighbour, with its
+    edge below the neighbour's surface by more than a pressed segment's depth, so the segment meets only
+    the pieces' tops.
+
+    A piece's cut faces are its hull's faces that lie inside the solid (their triangles' centroids deeper
+    than `_EPS`). The growth is the solid's part within ``overlap`` beyond them (`_clip` of the piece's
+    region with those faces moved out), each of its points moved ``bury`` into the solid along the normal
+    of the nearest face; the piece becomes the hull of itself and them. It stays inside the solid's hull
+    and holds the piece, so the union still holds the solid.
+    """
+    if settings.overlap <= 0 or len(vertices) < 2:
+        return _hulls(list(vertices))
+    v, f = np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
+    out = []
+    for piece in vertices:
+        hull = ConvexHull(piece)
+        centroids = hull.points[hull.simplices].mean(axis=1)
+        depth = igl.signed_distance(centroids, v, f)[0]
+        cut = np.zeros(len(hull.equations), bool)
+        cut[depth < -_EPS] = True  # a face inside the solid (negative signed distance)
+        planes = np.round(hull.equations, 12)
+        if not cut.any():
+            out.append(piece)
+            continue
+        grown_planes = planes.copy()
+        grown_planes[cut, 3] -= settings.overlap
+        grown_planes = np.unique(grown_planes, axis=0)
+        centre = piece.mean(axis=0)
+        corners = HalfspaceIntersection(grown_planes, centre).intersections
+        part = _clip(mesh, grown_planes, corners, 0)
+        beyond = part[~_inside(part, np.unique(planes, axis=0), 1e-7)]
+        if len(beyond):
+            _, face, _ = igl.point_mesh_squared_distance(beyond, v, f)
+            beyond = beyond - settings.bury * mesh.face_normals[face]
+        out.append(np.concatenate([piece, beyond]))
+    return _hulls(out)
 
 
 def _corners(piece: np.ndarray, cut: np.ndarray) -> tuple[np.ndarray, int]:
@@ -377,33 +458,51 @@ def decompose(
         hull = mesh.convex_hull
         vertices, faces = (np.asarray(hull.vertices, float),), (np.asarray(hull.faces, np.int64),)
     else:
-        vertices, faces = _refine(mesh, _coacd(mesh, settings), settings)
+        vertices, faces = _overlap(mesh, _refine(mesh, _coacd(mesh, settings), settings)[0], settings)
     _write(path, key, vertices, faces)
     return ConvexPieces(vertices, faces, key, False, time.perf_counter() - start)
 
 
-def deviation(pieces: ConvexPieces, points: np.ndarray) -> np.ndarray:
-    """Signed distance (N,) [m] from points (N, 3) [m] to the surface of the pieces' union, positive inside.
+def deviation(pieces: ConvexPieces, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """How far the surface of the pieces' union stands above points of the true surface along their
+    outward normals, (N,) [m] (negative: below them).
 
-    For points on the true surface this is how far the collision surface stands above it (positive) or
-    below it (negative). Outside every piece it is exact (the nearest piece's distance); inside, it is the
-    depth in the piece that holds the point deepest, a lower bound of the depth in the union.
+    A roller meets the collision surface along the part's normal, so this is the height it rides above
+    the part (or sinks into it) there: along the line p + t n, the end of the union's stretch that holds
+    p (the pieces' stretches chained where they meet), or, for a point outside every piece, minus the
+    distance down to the union. Pieces farther than `_REACH` from a point are not looked at: a height
+    past it reads as at least that, and a point with no piece within it reads -inf.
     """
     p = as_batch(points, (3,), "points")
-    inside = np.zeros(len(p), bool)
-    depth = np.zeros(len(p))
-    outside = np.full(len(p), np.inf)
-    for mesh in pieces.meshes():
-        vertices, faces = np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
-        d = np.sqrt(igl.point_mesh_squared_distance(p, vertices, faces)[0])
-        planes = _planes(vertices)  # qhull's planes: a sliver triangle's own normal can be zero
-        within = _depth(p, planes) > 0  # a convex solid: inside every face's plane
-        depth = np.where(within, np.maximum(depth, d), depth)
-        inside |= within
-        outside = np.minimum(outside, d)
-    return np.where(inside, depth, -outside)
+    n = np.asarray(normals, float).reshape(p.shape)
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    spans_from, spans_to = [], []
+    for vertices in pieces.vertices:
+        lo, hi = vertices.min(axis=0) - _REACH, vertices.max(axis=0) + _REACH
+        near = np.flatnonzero(np.all((p >= lo) & (p <= hi), axis=1))
+        t_from, t_to = np.full(len(p), np.inf), np.full(len(p), -np.inf)
+        if len(near):
+            planes = _planes(vertices)  # qhull's planes: a sliver triangle's own normal can be zero
+            for k in range(0, len(near), _BLOCK):
+                rows = near[k : k + _BLOCK]
+                t_from[rows], t_to[rows] = _interval(p[rows], n[rows], planes)
+        spans_from.append(t_from)
+        spans_to.append(t_to)
+    a, b = np.array(spans_from).T, np.array(spans_to).T  # (N, pieces)
+    hit = a <= b
+    top = np.where(hit & (a <= _EPS) & (b >= -_EPS), b, -np.inf).max(axis=1, initial=-np.inf)
+    while True:  # chain the stretches that meet the one reached so far
+        more = np.where(hit & (a <= top[:, None] + _EPS), b, -np.inf).max(axis=1, initial=-np.inf)
+        grown = np.maximum(top, more)
+        if np.array_equal(grown, top):
+            break
+        top = grown
+    below = np.where(hit & (b < 0), b, -np.inf).max(axis=1, initial=-np.inf)
+    return np.where(np.isfinite(top), np.maximum(top, 0.0), below)
 
 
+#: How far from a point `deviation` looks for pieces [m].
+_REACH = 0.02
 #: Points per block in `deviation`.
 _BLOCK = 4096
 

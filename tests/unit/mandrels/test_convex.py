@@ -3,8 +3,10 @@ the material is not, and the on-disk cache returns the same pieces and never tru
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
+import igl
 import mujoco
 import numpy as np
 import pytest
@@ -89,7 +91,7 @@ def test_a_point_in_the_saddles_concavity_is_free_and_one_in_the_material_collid
     model, data = _compiled(saddle, above)
     assert data.ncon == 0
     # The collision surface stands no higher above the centre than the decomposition's deviation there.
-    dev = convex.deviation(saddle.convex_pieces, np.array([[0.0, 0.0, top]]))[0]
+    dev = convex.deviation(saddle.convex_pieces, np.array([[0.0, 0.0, top]]), np.array([[0.0, 0.0, 1.0]]))[0]
     assert -ROUND <= dev < 0.003
     assert _distance(model, data) == pytest.approx(0.004 - PROBE - dev, abs=2e-4)
     model, data = _compiled(saddle, below)
@@ -100,11 +102,12 @@ def test_a_point_in_the_saddles_concavity_is_free_and_one_in_the_material_collid
 def test_the_pieces_contain_the_solid_and_lie_inside_its_hull(saddle) -> None:
     """Each piece is the hull of a part of the solid: on the true top the collision surface is never
     below it, and never above the whole hull."""
-    points = saddle.layup_samples(0.004).point
+    samples = saddle.layup_samples(0.004)
+    points, normals = samples.point, samples.normal
     pieces = saddle.convex_pieces
     hull = saddle.trimesh.convex_hull
     one = convex.ConvexPieces((np.asarray(hull.vertices),), (np.asarray(hull.faces),), "hull", False, 0.0)
-    dev, dev_hull = convex.deviation(pieces, points), convex.deviation(one, points)
+    dev, dev_hull = convex.deviation(pieces, points, normals), convex.deviation(one, points, normals)
     assert dev.min() > -ROUND
     assert np.all(dev <= dev_hull + ROUND)
     assert dev.max() < 0.5 * dev_hull.max()  # the concavity the hull fills (12.9 mm deep) is mostly free
@@ -145,10 +148,11 @@ def test_a_corrupt_cache_entry_is_rebuilt_not_trusted(saddle, cache, tmp_path, m
         with entry.open("wb") as fh:
             np.savez(fh, **arrays)
     calls = []
+    raw = convex._coacd(saddle.trimesh, QUICK)  # seeded: the pieces it gave before
 
-    def coacd(mesh, settings):  # stands in for CoACD (seeded: it gives the pieces it gave before)
+    def coacd(mesh, settings):  # stands in for CoACD, counting the calls
         calls.append(settings)
-        return good.vertices
+        return raw
 
     monkeypatch.setattr(convex, "_coacd", coacd)
     rebuilt = convex.decompose(saddle.trimesh, QUICK, cache=root)
@@ -165,7 +169,10 @@ def test_a_convex_mesh_is_one_piece_its_own_hull(tmp_path) -> None:
     pieces = convex.decompose(panel.trimesh, cache=tmp_path)
     assert len(pieces) == 1
     top = panel.trimesh.triangles[panel.layup_faces]
-    dev = convex.deviation(pieces, np.concatenate([top.reshape(-1, 3), top.mean(axis=1)]))
+    normals = np.repeat(panel.trimesh.face_normals[panel.layup_faces], 4, axis=0)
+    dev = convex.deviation(
+        pieces, np.concatenate([top, top.mean(axis=1, keepdims=True)], axis=1).reshape(-1, 3), normals
+    )
     assert np.abs(dev).max() < 1e-9  # the collision surface is the true one
 
 
@@ -201,15 +208,118 @@ def test_refinement_cuts_the_pieces_until_they_stand_within_the_tolerance(saddle
     tolerance (or the pieces have reached their limit)."""
     mesh = saddle.trimesh
     samples = np.concatenate([mesh.vertices, mesh.triangles_center])
+    normals = np.concatenate([mesh.vertex_normals, mesh.face_normals])
     coarse = saddle.convex_pieces
-    before = convex.deviation(coarse, samples)
+    before = convex.deviation(coarse, samples, normals)
     tolerance = 0.5 * float(before.max())
     settings = convex.Settings(tolerance=tolerance, max_pieces=16)
     vertices, faces = convex._refine(mesh, coarse.vertices, settings)
     fine = convex.ConvexPieces(vertices, faces, "", False, 0.0)
-    after = convex.deviation(fine, samples)
+    after = convex.deviation(fine, samples, normals)
     assert len(coarse) < len(fine) <= 16
     assert after.min() > -ROUND
     assert after.max() <= tolerance + 1e-12 or len(fine) == 16
     # Each piece is wound outward (MuJoCo and `deviation` read the faces): positive volume.
     assert all(m.volume > 0 for m in fine.meshes())
+
+
+def _roof(high_x: float) -> convex.ConvexPieces:
+    """One piece over the slab 0 <= x, y <= 20 mm, 0 <= z <= 10 mm whose top rises to 10.1 mm at x = high_x."""
+    low_x = 0.02 - high_x
+    v = np.array(
+        [[x, y, 0.0] for x in (0.0, 0.02) for y in (0.0, 0.02)]
+        + [[high_x, y, 0.0101] for y in (0.0, 0.02)]
+        + [[low_x, y, 0.01] for y in (0.0, 0.02)]
+    )
+    hull = trimesh.Trimesh(v).convex_hull
+    return convex.ConvexPieces((np.asarray(hull.vertices),), (np.asarray(hull.faces),), "roof", False, 0.0)
+
+
+def test_the_deviation_is_the_height_above_the_surface_along_its_normal() -> None:
+    # 20 µm from the side the roof rises over, the side is the nearest face (20 µm away), but the roof stands
+    # 99.9 µm above: the roller, meeting it along the normal, rides that high.
+    roof = _roof(0.0)
+    point, up = np.array([[2e-5, 0.01, 0.01]]), np.array([[0.0, 0.0, 1.0]])
+    assert convex.deviation(roof, point, up)[0] == pytest.approx(1e-4 * (1 - 2e-5 / 0.02), abs=1e-12)
+    # A point above every piece reads how far down the union is.
+    assert convex.deviation(roof, point + [0.0, 0.0, 3e-4], up)[0] == pytest.approx(-3e-4 + 1e-4 * 0.999, abs=1e-12)
+    # Stacked pieces along the normal chain: a second roof on top of the first adds its height.
+    top = _roof(0.0)
+    lifted = convex.ConvexPieces(
+        (roof.vertices[0], top.vertices[0] + [0.0, 0.0, 9.99e-3]), (roof.faces[0], top.faces[0]), "two", False, 0.0
+    )
+    assert convex.deviation(lifted, point, up)[0] == pytest.approx(9.99e-3 + 1e-4 * 0.999, abs=1e-12)
+
+
+def test_the_refinement_measures_along_the_normal() -> None:
+    planes = convex._planes(_roof(0.0).vertices[0])
+    point, up = np.array([[2e-5, 0.01, 0.01]]), np.array([[0.0, 0.0, 1.0]])
+    assert convex._standing(point, up, planes)[0] == pytest.approx(1e-4 * 0.999, abs=1e-12)
+    assert convex._standing(point + [0.0, 0.0, 1e-3], up, planes)[0] == -np.inf  # outside the piece
+
+
+def _ell(folder: Path, settings: convex.Settings) -> MeshMandrel:
+    """A 10 mm thick L of two 40 x 20 mm arms: its top is flat, and CoACD cuts it at the inner corner with a
+    face through the whole thickness, which meets the top."""
+    xy = 1e-3 * np.array([(0, 0), (40, 0), (40, 20), (20, 20), (20, 40), (0, 40)])
+    cap = np.array([(0, 1, 2), (0, 2, 3), (0, 3, 4), (0, 4, 5)])
+    v = np.concatenate([np.c_[xy, np.full(6, z)] for z in (0.0, 0.01)])
+    sides = [(i, (i + 1) % 6, 6 + (i + 1) % 6) for i in range(6)] + [(i, 6 + (i + 1) % 6, 6 + i) for i in range(6)]
+    solid = trimesh.Trimesh(v, np.concatenate([cap[:, ::-1], cap + 6, sides]))
+    assert solid.is_watertight and solid.volume > 0
+    path = folder / "ell.stl"
+    if not path.exists():
+        solid.export(path)
+    return MeshMandrel(str(path), units="m", mount="file", collision=settings)
+
+
+def _cut_on_top(mandrel: MeshMandrel) -> tuple[np.ndarray, np.ndarray]:
+    """The middle of a cut face's edge on the flat top, and the face's normal (out of its piece)."""
+    v, f = np.asarray(mandrel.trimesh.vertices), np.asarray(mandrel.trimesh.faces, np.int64)
+    top = v[:, 2].max()
+    for piece in mandrel.convex_pieces.vertices:
+        hull = trimesh.Trimesh(piece).convex_hull
+        inside = igl.signed_distance(hull.triangles_center, v, f)[0] < -1e-6
+        for face in np.flatnonzero(inside & (np.abs(hull.face_normals[:, 2]) < 0.5)):
+            corners = hull.triangles[face]
+            edge = corners[np.abs(corners[:, 2] - top) < 1e-6]
+            if len(edge) >= 2:
+                return np.r_[edge[:, :2].mean(axis=0), top], hull.face_normals[face]
+    raise AssertionError("no cut reaches the top")
+
+
+def _worst_contact_tilt(mandrel: MeshMandrel, at: np.ndarray, across: np.ndarray) -> float:
+    """Largest angle [deg] of a contact normal from the top's, a roller segment (radius 15 mm, 6 mm wide)
+    pressed 3 µm into the top with its axis across the cut and its end face from 10 µm short of the cut to
+    10 µm past it."""
+    spec = mujoco.MjSpec()
+    mandrel.add_to(spec.worldbody.add_body(name="chuck"))
+    body = spec.worldbody.add_body(name="probe")
+    body.add_freejoint()
+    tilt = np.cross([0.0, 0.0, 1.0], across)
+    quat = np.r_[np.cos(np.pi / 4), np.sin(np.pi / 4) * tilt / np.linalg.norm(tilt)]  # cylinder axis -> across
+    body.add_geom(name="probe", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.015, 0.003, 0], quat=quat)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    probe = model.geom("probe").id
+    worst = 0.0
+    for s in np.linspace(-1e-5, 1e-5, 41):
+        data.qpos[:3] = at + (s - 0.003) * across + [0.0, 0.0, 0.015 - 3e-6]
+        data.qpos[3:7] = [1.0, 0.0, 0.0, 0.0]
+        mujoco.mj_forward(model, data)
+        for c in data.contact[: data.ncon]:
+            if probe in (c.geom1, c.geom2):
+                worst = max(worst, float(np.degrees(np.arccos(min(1.0, abs(c.frame[2]))))))
+    return worst
+
+
+def test_grown_pieces_show_the_roller_no_cut_face(tmp_path, monkeypatch) -> None:
+    # Ungrown, a segment pressed into the flat top whose end face is past a cut by less than it is pressed in
+    # reaches through the next piece's cut face and is pushed sideways (it rides on the cut as on a wall);
+    # grown across their cuts and buried there, the pieces push only along the normal.
+    monkeypatch.setenv(convex.CACHE_ENV, str(tmp_path))
+    flat = _ell(tmp_path, replace(QUICK, overlap=0.0))
+    assert len(flat.convex_pieces) > 1
+    at, across = _cut_on_top(flat)
+    assert _worst_contact_tilt(flat, at, across) > 45.0
+    assert _worst_contact_tilt(_ell(tmp_path, QUICK), at, across) < 0.01
