@@ -40,7 +40,7 @@ from cell.math import as_batch
 #: Environment variable that overrides the cache folder.
 CACHE_ENV = "CELL_CACHE_DIR"
 #: Version of an entry's layout and of the refinement that made it; a change makes every old entry a miss.
-FORMAT = 2
+FORMAT = 3
 
 
 @dataclass(frozen=True)
@@ -296,7 +296,8 @@ def _refine(
     """Cut every piece whose surface stands more than ``settings.tolerance`` above the mesh in two.
 
     How far a piece stands above the mesh is measured at the mesh's vertices and face centroids inside
-    it, along their outward normals (`_standing`). A piece P is the hull of a part of the solid, so the
+    it, and at the mesh's points under its hull's faces (`_with_under`), along their outward normals
+    (`_standing`). A piece P is the hull of a part of the solid, so the
     solid's part inside P has P as its hull, and a plane through the sample P stands highest above splits
     it into the hulls of the solid inside either half (`_clip`): their union still holds the solid, and
     each lies inside P. Of the three principal axes of P's vertices, the cut's normal is the one that
@@ -315,7 +316,7 @@ def _refine(
         # Only the samples in the piece's box can be inside it, or inside its halves.
         lo, hi = piece.min(axis=0) - 1e-6, piece.max(axis=0) + 1e-6
         box = np.all((samples >= lo) & (samples <= hi), axis=1)
-        local, local_n = samples[box], normals[box]
+        local, local_n = _with_under(mesh, piece, samples[box], normals[box])
         depth = _standing(local, local_n, planes)
         if len(local) == 0 or depth.max() <= settings.tolerance or len(done) + len(todo) + 2 > settings.max_pieces:
             done.append(piece)
@@ -334,7 +335,7 @@ def _refine(
                     halves.append(part)
             if len(halves) < 2:
                 continue
-            worst = max(float(_standing(local, local_n, _planes(h)).max()) for h in halves)
+            worst = max(float(_standing(*_with_under(mesh, h, local, local_n), _planes(h)).max()) for h in halves)
             if best is None or worst < best[0]:
                 best = (worst, halves)
         if best is None:
@@ -342,6 +343,18 @@ def _refine(
             continue
         todo.extend(best[1])
     return _hulls(done)
+
+
+def _with_under(
+    mesh: trimesh.Trimesh, piece: np.ndarray, samples: np.ndarray, normals: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The samples and normals, and the mesh's points under the piece: the closest point of the mesh to each
+    of its hull's triangle centroids, with that face's normal. A thin piece may hold no vertex or centroid
+    of the mesh and still bridge high over it (a 0.6 mm slab of a wave panel stood 0.15 mm above it)."""
+    hull = ConvexHull(piece)
+    centroids = hull.points[hull.simplices].mean(axis=1)
+    _, face, point = igl.point_mesh_squared_distance(centroids, np.asarray(mesh.vertices), np.asarray(mesh.faces))
+    return np.concatenate([samples, point]), np.concatenate([normals, mesh.face_normals[face]])
 
 
 def _hulls(pieces: list[np.ndarray]) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
@@ -390,7 +403,11 @@ def _overlap(
         centre = piece.mean(axis=0)
         corners = HalfspaceIntersection(grown_planes, centre).intersections
         part = _clip(mesh, grown_planes, corners, 0)
-        beyond = part[~_inside(part, np.unique(planes, axis=0), 1e-7)]
+        # The growth's far faces only (the moved cut planes): a hull through the band's inner points too
+        # would be a skin of near-flat slivers, on which MuJoCo's convex solver misreads distances.
+        moved = grown_planes[np.isin(grown_planes[:, 3], planes[cut, 3] - settings.overlap)]
+        far = np.abs(part @ moved[:, :3].T + moved[:, 3]).min(axis=1, initial=np.inf) < 1e-7
+        beyond = part[far & ~_inside(part, np.unique(planes, axis=0), 1e-7)]
         if len(beyond):
             _, face, _ = igl.point_mesh_squared_distance(beyond, v, f)
             beyond = beyond - settings.bury * mesh.face_normals[face]
