@@ -17,6 +17,7 @@ from cell.config import Table, load_toml
 from cell.errors import ConfigError
 from cell.layup import external, paths
 from cell.layup.paths import ToolPath
+from cell.mandrels import MeshMandrel
 from cell.math import se3
 from cell.planning.decompose import Mode, Settings
 from cell.planning.program import ProgramSettings
@@ -128,6 +129,11 @@ RESERVED = (
     "replay.json",
 )
 
+#: The default physics step on a mesh mandrel [ms] (1 ms elsewhere). A mesh collides as convex pieces, and
+#: MuJoCo's convex solver now and then reads a pressed roller segment a few microns clear of one for a
+#: step: the segment falls free for that step and strikes a quarter as deep at 0.5 ms as at 1 ms (0.15 mm
+#: on the family's wave_r400 at 1 ms, which then failed its contact, force and tracking checks).
+MESH_TIMESTEP_MS = 0.5
 #: A scenario name names its default results folder, `results/<name>`: it may not steer it elsewhere.
 NAME_RE = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]{0,63}")
 
@@ -278,7 +284,7 @@ def load(path: str | Path, mode: str | None = None, *, simulate: bool = True) ->
     settings = replace(settings, geometry=platform_geometry(top.sub("platform"), settings))
 
     t = top.sub("simulation")
-    timestep = t.number("timestep_ms", 1.0, lo=0.05, hi=5.0)
+    timestep = t.number("timestep_ms", MESH_TIMESTEP_MS if isinstance(mandrel, MeshMandrel) else 1.0, lo=0.05, hi=5.0)
     sim = SimSettings(
         settle=t.number("settle_s", 0.2, lo=0.0, hi=10.0),
         max_chain_residual=t.number("fault_chain_residual_mm", 0.1, lo=1e-4, hi=10.0),

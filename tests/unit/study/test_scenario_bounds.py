@@ -53,3 +53,17 @@ def test_speed_has_a_floor(tmp_path):
     f.write_text((SCENARIOS / "plane.toml").read_text().replace("speed_mm_s = 100", "speed_mm_s = 0.001"))
     with pytest.raises(ConfigError, match="motion.speed_mm_s"):
         scenario.load(f)
+
+
+def test_a_mesh_mandrel_steps_at_half_a_millisecond_unless_told(tmp_path):
+    # The convex pieces a mesh collides as want the finer step (`scenario.MESH_TIMESTEP_MS`); an analytic
+    # mandrel keeps 1 ms, and a scenario's own timestep_ms wins on either.
+    mesh = SCENARIOS / "family_cap_r300.toml"
+    assert scenario.load(mesh, simulate=False).timestep == pytest.approx(1e-3 * scenario.MESH_TIMESTEP_MS)
+    assert scenario.load(SCENARIOS / "plane.toml", simulate=False).timestep == pytest.approx(1e-3)
+    own = tmp_path / "meshes"
+    own.mkdir()
+    (own / "cap_r300.stl").write_bytes((SCENARIOS / "meshes" / "cap_r300.stl").read_bytes())
+    told = tmp_path / "told.toml"
+    told.write_text(mesh.read_text() + "\n[simulation]\ntimestep_ms = 1\n")
+    assert scenario.load(told, simulate=False).timestep == pytest.approx(1e-3)
