@@ -40,7 +40,7 @@ from cell.math import as_batch
 #: Environment variable that overrides the cache folder.
 CACHE_ENV = "CELL_CACHE_DIR"
 #: Version of an entry's layout and of the refinement that made it; a change makes every old entry a miss.
-FORMAT = 3
+FORMAT = 4
 
 
 @dataclass(frozen=True)
@@ -403,11 +403,7 @@ def _overlap(
         centre = piece.mean(axis=0)
         corners = HalfspaceIntersection(grown_planes, centre).intersections
         part = _clip(mesh, grown_planes, corners, 0)
-        # The growth's far faces only (the moved cut planes): a hull through the band's inner points too
-        # would be a skin of near-flat slivers, on which MuJoCo's convex solver misreads distances.
-        moved = grown_planes[np.isin(grown_planes[:, 3], planes[cut, 3] - settings.overlap)]
-        far = np.abs(part @ moved[:, :3].T + moved[:, 3]).min(axis=1, initial=np.inf) < 1e-7
-        beyond = part[far & ~_inside(part, np.unique(planes, axis=0), 1e-7)]
+        beyond = part[~_inside(part, np.unique(planes, axis=0), 1e-7)]
         if len(beyond):
             _, face, _ = igl.point_mesh_squared_distance(beyond, v, f)
             beyond = beyond - settings.bury * mesh.face_normals[face]
