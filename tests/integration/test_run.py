@@ -96,13 +96,7 @@ def test_bowl_meets_the_goals(bowl_run):
     assert np.abs(log["q_actual"] - target).max() < np.deg2rad(1.0)
 
 
-#: mesh.toml's curved panel (convex: it collides as its one exact hull) fails tracking (0.12 mm) with the
-#: pressing roller on its edge course, where a segment whose tow is cut touches the part's edge (README "The
-#: roller presses the tows").
-MESH_PRESSED = pytest.mark.xfail(strict=False, reason="the pressing roller on the curved panel's edge course")
-
-
-@pytest.mark.parametrize("name", ["bowl", "plane", pytest.param("mesh", marks=MESH_PRESSED), "y_shape"])
+@pytest.mark.parametrize("name", ["bowl", "plane", "mesh", "y_shape"])
 def test_other_bundled_scenarios_meet_the_goals(name, tmp_path):
     out = tmp_path / name
     assert main(["run", str(scenarios_path() / f"{name}.toml"), "--out", str(out)]) == (
