@@ -390,9 +390,7 @@ def _overlap(
     for piece in vertices:
         hull = ConvexHull(piece)
         centroids = hull.points[hull.simplices].mean(axis=1)
-        depth = igl.signed_distance(centroids, v, f)[0]
-        cut = np.zeros(len(hull.equations), bool)
-        cut[depth < -_EPS] = True  # a face inside the solid (negative signed distance)
+        cut = igl.signed_distance(centroids, v, f)[0] < -_EPS  # a face inside the solid
         planes = np.round(hull.equations, 12)
         if not cut.any():
             out.append(piece)
