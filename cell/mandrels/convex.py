@@ -40,7 +40,7 @@ from cell.math import as_batch
 #: Environment variable that overrides the cache folder.
 CACHE_ENV = "CELL_CACHE_DIR"
 #: Version of an entry's layout and of the refinement that made it; a change makes every old entry a miss.
-FORMAT = 4
+FORMAT = 5
 
 
 @dataclass(frozen=True)
@@ -378,35 +378,64 @@ def _overlap(
     the pieces' tops.
 
     A piece's cut faces are its hull's faces that lie inside the solid (their triangles' centroids deeper
-    than `_EPS`). The growth is the solid's part within ``overlap`` beyond them (`_clip` of the piece's
-    region with those faces moved out), each of its points moved ``bury`` into the solid along the normal
-    of the nearest face; the piece becomes the hull of itself and them. It stays inside the solid's hull
-    and holds the piece, so the union still holds the solid.
+    than `_EPS`). The growth is the solid's part within the growth's depth beyond them (`_grown`). Where
+    the neighbour across a cut is thinner than the depth, the growth reaches round it to the surface
+    beyond, and the grown hull can bridge over the part (0.36 mm above a concave twist, under a 2.4 mm
+    thin neighbour): so the grown piece's standing above the mesh is measured as `_refine` measures it,
+    and a growth standing higher than the tolerance (or than the piece itself, where the refinement
+    stopped at `max_pieces`) is halved, at most `_GROWTH_HALVINGS` times, before the piece is kept ungrown.
+    The grown piece stays inside the solid's hull and holds the piece, so the union still holds the solid.
     """
     if settings.overlap <= 0 or len(vertices) < 2:
         return _hulls(list(vertices))
     v, f = np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
+    samples = np.concatenate([mesh.vertices, mesh.triangles_center])
+    normals = np.concatenate([mesh.vertex_normals, mesh.face_normals])
     out = []
     for piece in vertices:
         hull = ConvexHull(piece)
         centroids = hull.points[hull.simplices].mean(axis=1)
         cut = igl.signed_distance(centroids, v, f)[0] < -_EPS  # a face inside the solid
-        planes = np.round(hull.equations, 12)
         if not cut.any():
             out.append(piece)
             continue
-        grown_planes = planes.copy()
-        grown_planes[cut, 3] -= settings.overlap
-        grown_planes = np.unique(grown_planes, axis=0)
-        centre = piece.mean(axis=0)
-        corners = HalfspaceIntersection(grown_planes, centre).intersections
-        part = _clip(mesh, grown_planes, corners, 0)
-        beyond = part[~_inside(part, np.unique(planes, axis=0), 1e-7)]
-        if len(beyond):
-            _, face, _ = igl.point_mesh_squared_distance(beyond, v, f)
-            beyond = beyond - settings.bury * mesh.face_normals[face]
-        out.append(np.concatenate([piece, beyond]))
+        planes = np.round(hull.equations, 12)
+        lo, hi = piece.min(axis=0) - settings.overlap - 1e-6, piece.max(axis=0) + settings.overlap + 1e-6
+        box = np.all((samples >= lo) & (samples <= hi), axis=1)
+        local, local_n = samples[box], normals[box]
+        limit = max(
+            settings.tolerance, float(_standing(*_with_under(mesh, piece, local, local_n), _planes(piece)).max())
+        )
+        kept = piece
+        for halving in range(_GROWTH_HALVINGS + 1):
+            grown = _grown(mesh, piece, planes, cut, settings.overlap / 2**halving, settings.bury)
+            if float(_standing(*_with_under(mesh, grown, local, local_n), _planes(grown)).max()) <= limit:
+                kept = grown
+                break
+        out.append(kept)
     return _hulls(out)
+
+
+#: How often `_overlap` halves a growth that stands too high before it keeps the piece ungrown.
+_GROWTH_HALVINGS = 3
+
+
+def _grown(
+    mesh: trimesh.Trimesh, piece: np.ndarray, planes: np.ndarray, cut: np.ndarray, depth: float, bury: float
+) -> np.ndarray:
+    """The piece's points and the solid's part within ``depth`` beyond its cut faces (``cut``, a mask of
+    its hull's face ``planes``) as far as its other faces allow (`_clip`), each of those moved ``bury``
+    into the solid along the normal of the nearest face of the mesh [m]."""
+    grown_planes = planes.copy()
+    grown_planes[cut, 3] -= depth
+    grown_planes = np.unique(grown_planes, axis=0)
+    corners = HalfspaceIntersection(grown_planes, piece.mean(axis=0)).intersections
+    part = _clip(mesh, grown_planes, corners, 0)
+    beyond = part[~_inside(part, np.unique(planes, axis=0), 1e-7)]
+    if len(beyond):
+        _, face, _ = igl.point_mesh_squared_distance(beyond, np.asarray(mesh.vertices), np.asarray(mesh.faces))
+        beyond = beyond - bury * mesh.face_normals[face]
+    return np.concatenate([piece, beyond])
 
 
 def _corners(piece: np.ndarray, cut: np.ndarray) -> tuple[np.ndarray, int]:

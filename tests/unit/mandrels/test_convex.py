@@ -11,6 +11,7 @@ import mujoco
 import numpy as np
 import pytest
 import trimesh
+from scipy.spatial import ConvexHull
 
 from cell.mandrels import MeshMandrel, convex
 from cell.mandrels.family import Panel
@@ -323,3 +324,55 @@ def test_grown_pieces_show_the_roller_no_cut_face(tmp_path, monkeypatch) -> None
     at, across = _cut_on_top(flat)
     assert _worst_contact_tilt(flat, at, across) > 45.0
     assert _worst_contact_tilt(_ell(tmp_path, QUICK), at, across) < 0.01
+
+
+def _trough(slope: float) -> tuple[trimesh.Trimesh, tuple[np.ndarray, ...]]:
+    """A 40 x 20 x 10 mm block whose top falls at ``slope`` to a valley along y at x = 0, meshed at 1 mm, and
+    three convex pieces of it (the hulls of the solid in each): the block below a cut 1 mm under the valley,
+    and the 1 mm slab above that cut either side of the valley."""
+    w, half_y, depth, slab = 0.02, 0.01, 0.01, 0.001
+    section = [(-w, -depth), (w, -depth), (w, w * slope), (0.0, 0.0), (-w, w * slope)]
+    vertices = np.array([(x, y, z) for y in (-half_y, half_y) for x, z in section])
+    fan = [(3, 4, 0), (3, 0, 1), (3, 1, 2)]  # the section from its valley corner, anticlockwise in x-z
+    caps = fan + [(c + 5, b + 5, a + 5) for a, b, c in fan]
+    sides = [t for i in range(5) for t in ((i, i + 5, (i + 1) % 5), ((i + 1) % 5, i + 5, (i + 1) % 5 + 5))]
+    prism = trimesh.Trimesh(vertices, caps + sides)
+    assert prism.is_volume and prism.volume > 0
+    v, f = trimesh.remesh.subdivide_to_size(prism.vertices, prism.faces, 0.001)
+
+    def extrude(points: list[tuple[float, float]]) -> np.ndarray:
+        return np.array([(x, y, z) for x, z in points for y in (-half_y, half_y)])
+
+    block = extrude([(-w, -depth), (w, -depth), (w, -slab), (-w, -slab)])
+    left = extrude([(-w, -slab), (0.0, -slab), (0.0, 0.0), (-w, w * slope)])
+    right = left * [-1.0, 1.0, 1.0]
+    return trimesh.Trimesh(v, f), (block, left, right)
+
+
+@pytest.mark.parametrize("slope", [0.0, 0.02])
+def test_a_growth_that_would_bridge_a_valley_is_cut_back(slope) -> None:
+    # The block under a slab thinner than the 2 mm growth grows up round it to the top: on a valley its hull
+    # would bridge it (by 0.4 mm at slope 0.02). That growth is halved until the piece stands within the
+    # tolerance again; the slab's pieces, whose own tops bound their growth, grow the whole 2 mm.
+    mesh, pieces = _trough(slope)
+    settings = replace(QUICK, tolerance=2.5e-5)
+    grown = convex.ConvexPieces(*convex._overlap(mesh, pieces, settings), "", False, 0.0)
+    x, y = np.meshgrid(np.linspace(-0.019, 0.019, 39), np.linspace(-0.009, 0.009, 7))
+    top = np.c_[x.ravel(), y.ravel(), slope * np.abs(x.ravel())]
+    normal = np.c_[-slope * np.sign(top[:, 0]), np.zeros(len(top)), np.ones(len(top))]
+    assert convex.deviation(grown, top, normal).max() <= settings.tolerance
+    assert grown.vertices[0][:, 2].max() > -0.0005  # the block did grow up across its cut at -1 mm
+    assert grown.vertices[1][:, 0].max() == pytest.approx(settings.overlap, rel=1e-6)  # the slab, all 2 mm
+    if slope > 0:
+        planes, cut = _cut_planes(mesh, pieces[0])
+        whole = convex._grown(mesh, pieces[0], planes, cut, settings.overlap, settings.bury)
+        bridged = convex.ConvexPieces(*convex._hulls([whole, *pieces[1:]]), "", False, 0.0)
+        assert convex.deviation(bridged, top, normal).max() > 10 * settings.tolerance
+
+
+def _cut_planes(mesh: trimesh.Trimesh, piece: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A piece's hull's face planes, and which of them are cut faces (inside the solid)."""
+    hull = ConvexHull(piece)
+    centroids = hull.points[hull.simplices].mean(axis=1)
+    cut = igl.signed_distance(centroids, np.asarray(mesh.vertices), np.asarray(mesh.faces, np.int64))[0] < -1e-9
+    return np.round(hull.equations, 12), cut
