@@ -40,7 +40,7 @@ from cell.math import as_batch
 #: Environment variable that overrides the cache folder.
 CACHE_ENV = "CELL_CACHE_DIR"
 #: Version of an entry's layout and of the refinement that made it; a change makes every old entry a miss.
-FORMAT = 5
+FORMAT = 6
 
 
 @dataclass(frozen=True)
@@ -388,18 +388,14 @@ def _overlap(
     """
     if settings.overlap <= 0 or len(vertices) < 2:
         return _hulls(list(vertices))
-    v, f = np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
     samples = np.concatenate([mesh.vertices, mesh.triangles_center])
     normals = np.concatenate([mesh.vertex_normals, mesh.face_normals])
     out = []
     for piece in vertices:
-        hull = ConvexHull(piece)
-        centroids = hull.points[hull.simplices].mean(axis=1)
-        cut = igl.signed_distance(centroids, v, f)[0] < -_EPS  # a face inside the solid
+        planes, cut = _cut_faces(mesh, piece)
         if not cut.any():
             out.append(piece)
             continue
-        planes = np.round(hull.equations, 12)
         lo, hi = piece.min(axis=0) - settings.overlap - 1e-6, piece.max(axis=0) + settings.overlap + 1e-6
         box = np.all((samples >= lo) & (samples <= hi), axis=1)
         local, local_n = samples[box], normals[box]
@@ -416,6 +412,24 @@ def _overlap(
     return _hulls(out)
 
 
+def _cut_faces(mesh: trimesh.Trimesh, piece: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The piece's hull's face planes (K, 4) and which are cut faces (K,) bool: a plane any of whose
+    triangles has its centroid inside the solid (deeper than `_EPS`).
+
+    Per plane, not per triangle: where a cut face's edge on the surface curves, qhull splits the face into
+    triangles some of which span only points of that edge, and their centroids lie on the surface or a
+    hair outside it. Left in place, such a triangle's plane held the whole cut face where it was (a piece
+    of the 200 mm concave cone kept a 20 mm high wall at its cut, and a roller segment rode against it,
+    0.14 mm off its path, for a whole course)."""
+    hull = ConvexHull(piece)
+    planes, index = np.unique(np.round(hull.equations, 12), axis=0, return_inverse=True)
+    centroids = hull.points[hull.simplices].mean(axis=1)
+    inside = (
+        igl.signed_distance(centroids, np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64))[0] < -_EPS
+    )
+    return planes, np.bincount(index.ravel(), weights=inside, minlength=len(planes)) > 0
+
+
 #: How often `_overlap` halves a growth that stands too high before it keeps the piece ungrown.
 _GROWTH_HALVINGS = 3
 
@@ -428,10 +442,9 @@ def _grown(
     into the solid along the normal of the nearest face of the mesh [m]."""
     grown_planes = planes.copy()
     grown_planes[cut, 3] -= depth
-    grown_planes = np.unique(grown_planes, axis=0)
     corners = HalfspaceIntersection(grown_planes, piece.mean(axis=0)).intersections
     part = _clip(mesh, grown_planes, corners, 0)
-    beyond = part[~_inside(part, np.unique(planes, axis=0), 1e-7)]
+    beyond = part[~_inside(part, planes, 1e-7)]
     if len(beyond):
         _, face, _ = igl.point_mesh_squared_distance(beyond, np.asarray(mesh.vertices), np.asarray(mesh.faces))
         beyond = beyond - bury * mesh.face_normals[face]

@@ -11,7 +11,6 @@ import mujoco
 import numpy as np
 import pytest
 import trimesh
-from scipy.spatial import ConvexHull
 
 from cell.mandrels import MeshMandrel, convex
 from cell.mandrels.family import Panel
@@ -364,15 +363,7 @@ def test_a_growth_that_would_bridge_a_valley_is_cut_back(slope) -> None:
     assert grown.vertices[0][:, 2].max() > -0.0005  # the block did grow up across its cut at -1 mm
     assert grown.vertices[1][:, 0].max() == pytest.approx(settings.overlap, rel=1e-6)  # the slab, all 2 mm
     if slope > 0:
-        planes, cut = _cut_planes(mesh, pieces[0])
+        planes, cut = convex._cut_faces(mesh, pieces[0])
         whole = convex._grown(mesh, pieces[0], planes, cut, settings.overlap, settings.bury)
         bridged = convex.ConvexPieces(*convex._hulls([whole, *pieces[1:]]), "", False, 0.0)
         assert convex.deviation(bridged, top, normal).max() > 10 * settings.tolerance
-
-
-def _cut_planes(mesh: trimesh.Trimesh, piece: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A piece's hull's face planes, and which of them are cut faces (inside the solid)."""
-    hull = ConvexHull(piece)
-    centroids = hull.points[hull.simplices].mean(axis=1)
-    cut = igl.signed_distance(centroids, np.asarray(mesh.vertices), np.asarray(mesh.faces, np.int64))[0] < -1e-9
-    return np.round(hull.equations, 12), cut
