@@ -146,7 +146,8 @@ def replay(folder: Path, progress: Callable[[float], None] | None = None) -> Rep
     log = pipeline.simulate(sc, cell, path, program, press, progress)
     settle = len(log.t) - exported.rows
     log = replace(log, tow_on=np.vstack([exported.tow_io, np.zeros((settle, exported.tows), bool)]))
-    geo = checks.geometric(sc.mandrel, se3.from_pos_quat(log.rel_pos, log.rel_quat), log.target_rel)
+    segments = None if cell.roller is None else cell.roller.roller
+    geo = checks.geometric(sc.mandrel, se3.from_pos_quat(log.rel_pos, log.rel_quat), log.target_rel, segments)
     summary = pipeline.summarize(sc, path, program, log, geo, time.perf_counter() - wall0)
     summary = replace(summary, waypoints=len(path.points), courses=path.n_courses)
     outcome = pipeline.Outcome(sc, path, program, log, geo, summary)

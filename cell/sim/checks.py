@@ -31,9 +31,10 @@ class GeometricChecks:
     Attributes:
         normal_error_deg: (K,) angle between z_tool and the inward surface normal at the closest point.
         axis_error_deg: (K,) deviation of the roller axis y_tool from perpendicular to the path tangent.
-        contact_error_mm: (K,) signed distance of the contact line from the surface (+ = above it).
-        tracking_error_mm: (K,) distance of the simulated contact point from the path target, in the
-            mandrel frame.
+        contact_error_mm: (K,) signed distance of the contact line from the surface (+ = above it), less
+            the standoff its rigid segment has there by the part's shape (`site_standoff`).
+        tracking_error_mm: (K,) distance of the simulated contact point from its target (`geometric`), in
+            the mandrel frame.
     """
 
     normal_error_deg: np.ndarray
@@ -103,13 +104,20 @@ def across_width(
     return out_n, out_c
 
 
-def geometric(mandrel: Mandrel, tool_rel: np.ndarray, target_rel: np.ndarray) -> GeometricChecks:
+def geometric(
+    mandrel: Mandrel, tool_rel: np.ndarray, target_rel: np.ndarray, segments: roller.Roller | None = None
+) -> GeometricChecks:
     """Checks of the roller against the mandrel and the path.
+
+    With the roller's ``segments``, the contact line's target is where the plan puts it when the segment
+    that carries it rests on the part (`site_standoff`): raised off the path point where the part curves
+    up across that segment. Without them, the path point itself.
 
     Args:
         mandrel: A `cell.mandrels` mandrel (its `query(points)` gives closest points and outward normals).
         tool_rel: Simulated tool poses in the mandrel frame, (K, 4, 4).
         target_rel: Path targets in the mandrel frame, (K, 4, 4).
+        segments: The roller's segments (`cell.sim.roller.Roller`) or None.
     """
     pos = tool_rel[:, :3, 3]
     # The closest point on the layup surface: at a plate's edge the closest point of the whole solid may
@@ -118,10 +126,39 @@ def geometric(mandrel: Mandrel, tool_rel: np.ndarray, target_rel: np.ndarray) ->
     normal = np.degrees(_angle(tool_rel[:, :3, 2], -q.normal))
     # The roller axis should be perpendicular to the tangent: its error is 90° minus their angle.
     axis = np.abs(90.0 - np.degrees(_angle(tool_rel[:, :3, 1], target_rel[:, :3, 0])))
-    tracking = 1e3 * np.linalg.norm(pos - target_rel[:, :3, 3], axis=1)
+    lift = np.zeros(len(pos)) if segments is None else site_standoff(mandrel, target_rel, segments)
+    # Raised off the part: against z_tool, which points into it.
+    expected = target_rel[:, :3, 3] - lift[:, None] * target_rel[:, :3, 2]
+    tracking = 1e3 * np.linalg.norm(pos - expected, axis=1)
     return GeometricChecks(
-        normal_error_deg=normal, axis_error_deg=axis, contact_error_mm=1e3 * q.distance, tracking_error_mm=tracking
+        normal_error_deg=normal,
+        axis_error_deg=axis,
+        contact_error_mm=1e3 * (q.distance - lift),
+        tracking_error_mm=tracking,
     )
+
+
+def site_standoff(mandrel: Mandrel, target_rel: np.ndarray, segments: roller.Roller) -> np.ndarray:
+    """How far the roller's contact site stands above the part when the plan's roller line rests on it,
+    (K,) [m].
+
+    The site is on the middle segment (`cell.sim.roller.CONTACT_SITE`) at y_tool = 0: for an even count
+    at that segment's inner end. A segment is a rigid cylinder on its own slide: it rests on the part
+    where the part comes highest under it, so where the part curves up across it (concave across the
+    roller) it touches at its outer end and the site stands off by the part's rise between them (0.07 mm
+    for a 6.35 mm segment on a part curved at 290 mm across it; the silicone cover closes that, as the
+    plan's roller conformity judges, but a rigid segment does not). This is that rise along the planned
+    roller line (the path point and y_tool), sampled at 9 points across the segment.
+    """
+    n = segments.segments
+    half = 0.5 * (segments.width / n - roller.SEGMENT_GAP)
+    across = segments.centres()[n // 2] + np.linspace(-half, half, 9)
+    k = len(target_rel)
+    line = target_rel[:, None, :3, 3] + across[None, :, None] * target_rel[:, None, :3, 1]
+    patches = tuple(mandrel.layup_patches)
+    under = mandrel.query(line.reshape(-1, 3), patches=patches).distance.reshape(k, len(across))
+    at = mandrel.query(target_rel[:, :3, 3], patches=patches).distance
+    return np.maximum(at - under.min(axis=1), 0.0)
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:

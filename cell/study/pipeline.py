@@ -343,7 +343,8 @@ def execute(
         log = simulate(scenario, cell, path, program, press, progress, plant)
         log = replace(log, tow_on=tows.state_at(path, np.where(log.layup, log.course, -1), log.target_rel[:, :3, 3]))
         tool_rel = se3.from_pos_quat(log.rel_pos, log.rel_quat)
-        geo = checks.geometric(scenario.mandrel, tool_rel, log.target_rel)
+        segments = None if cell.roller is None else cell.roller.roller
+        geo = checks.geometric(scenario.mandrel, tool_rel, log.target_rel, segments)
         if log.segment_laid is not None and log.segment_gap is not None and log.segment_contact is not None:
             # ... and under every segment that lays a tow, at its own contact (in the mandrel frame)
             world_T_mandrel = se3.from_pos_quat(log.mandrel_pos, log.mandrel_quat)

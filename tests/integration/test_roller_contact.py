@@ -118,7 +118,7 @@ def test_taking_the_mandrel_away_mid_run_drops_the_force_and_fails_the_run(tmp_p
     assert after.any() and log.segment_force[after].sum(axis=1).max() == 0.0
     # ... until the force law drives it down onto the chuck's jaws: a collision, with both names.
     assert any(a.startswith("arm/head/roller_seg") and "jaws" in b for a, b, _, _ in log.collisions)
-    geo = checks.geometric(sc.mandrel, se3.from_pos_quat(log.rel_pos, log.rel_quat), log.target_rel)
+    geo = checks.geometric(sc.mandrel, se3.from_pos_quat(log.rel_pos, log.rel_quat), log.target_rel, cell.roller.roller)
     summary = pipeline.summarize(sc, path, program, log, geo, 0.0)
     assert not summary.valid and not summary.checks["compaction_force"] and not summary.checks["collisions"]
     assert summary.compaction is not None and "lost contact" in summary.compaction.diagnosis

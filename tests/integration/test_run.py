@@ -80,7 +80,7 @@ def test_bowl_meets_the_goals(bowl_run):
     # The recorded roller errors are those of the simulated mechanism: recompute them from the sensors.
     sc = scenario.load(scenarios_path() / "bowl_paper.toml")
     rel = se3.from_pos_quat(log["rel_pos"], log["rel_quat"])
-    geo = checks.geometric(sc.mandrel, rel, log["target_rel"])
+    geo = checks.geometric(sc.mandrel, rel, log["target_rel"], pipeline.cell_config(sc).roller)
     lay = log["layup"]
     assert np.isclose(geo.tracking_error_mm[lay].max(), summary["max_tracking_error_mm"])
     # The normal error is the worst at the roller's centre and under its laying segments (log.npz).
