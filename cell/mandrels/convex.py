@@ -40,7 +40,7 @@ from cell.math import as_batch
 #: Environment variable that overrides the cache folder.
 CACHE_ENV = "CELL_CACHE_DIR"
 #: Version of an entry's layout and of the refinement that made it; a change makes every old entry a miss.
-FORMAT = 6
+FORMAT = 7
 
 
 @dataclass(frozen=True)
@@ -73,7 +73,7 @@ class Settings:
     resolution: int = 2000
     seed: int = 0
     tolerance: float = 2.5e-5
-    max_pieces: int = 512
+    max_pieces: int = 1024
     overlap: float = 2e-3
     bury: float = 2e-5
 
@@ -414,20 +414,29 @@ def _overlap(
 
 def _cut_faces(mesh: trimesh.Trimesh, piece: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The piece's hull's face planes (K, 4) and which are cut faces (K,) bool: a plane any of whose
-    triangles has its centroid inside the solid (deeper than `_EPS`).
+    triangles has its centroid inside the solid (deeper than `_EPS`), or stands across the surface there
+    (its normal more than `_WALL_DEG` from the mesh's at the closest point: a wall, not the top).
 
-    Per plane, not per triangle: where a cut face's edge on the surface curves, qhull splits the face into
-    triangles some of which span only points of that edge, and their centroids lie on the surface or a
-    hair outside it. Left in place, such a triangle's plane held the whole cut face where it was (a piece
-    of the 200 mm concave cone kept a 20 mm high wall at its cut, and a roller segment rode against it,
-    0.14 mm off its path, for a whole course)."""
+    Per plane, not per triangle, and by the angle as well as the depth: where a cut face's edge on the
+    surface curves, qhull splits the face into triangles some of which span only points of that edge, and
+    their centroids lie on the surface; and a cut face that is not quite flat is split into planes a few
+    hundredths of a degree apart, one of them such a triangle. Left in place, its plane held the whole cut
+    face where it was (a piece of the 200 mm concave cone kept a 20 mm high wall at its cut, and a roller
+    segment's end rode against it, 0.14 mm off its path, for a whole course)."""
     hull = ConvexHull(piece)
     planes, index = np.unique(np.round(hull.equations, 12), axis=0, return_inverse=True)
     centroids = hull.points[hull.simplices].mean(axis=1)
-    inside = (
-        igl.signed_distance(centroids, np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64))[0] < -_EPS
-    )
-    return planes, np.bincount(index.ravel(), weights=inside, minlength=len(planes)) > 0
+    depth, face, _ = igl.signed_distance(centroids, np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64))[
+        :3
+    ]
+    across = np.einsum("ij,ij->i", hull.equations[:, :3], mesh.face_normals[face]) < np.cos(np.radians(_WALL_DEG))
+    flagged = (depth < -_EPS) | across
+    return planes, np.bincount(index.ravel(), weights=flagged, minlength=len(planes)) > 0
+
+
+#: A hull face whose normal is this far from the part's is a wall across the surface [deg]. A piece's top
+#: facets follow the part within a degree or two (`_refine`); its cut faces stand near square to it.
+_WALL_DEG = 45.0
 
 
 #: How often `_overlap` halves a growth that stands too high before it keeps the piece ungrown.
