@@ -34,19 +34,20 @@ def hard(panel: Panel) -> bool:
     return float(np.max(np.abs(k1 * k2))) * panel.span / 2 > 1 / STEERING_LIMIT
 
 
-#: The machine checks the pressing roller adds (issue 15). Four concave panels still fail some of them
-#: (README "Edge courses, cut faces, slopes, lag"): wave_r200_concave and twist_r250_concave where a grown
-#: convex piece bridges up to 0.37 mm over the top, cone_r200_concave where two segments lose the part on
-#: course 2, cap_r150_concave on tracking (0.108 mm). Such a panel is an expected failure, not strict,
-#: named with its checks; the other seven pass every machine check.
+#: The machine checks the pressing roller adds (issue 15). One concave panel still fails some of them
+#: (README "Any part"): on cone_r200_concave a segment loses the part for a control step where courses
+#: run along the cuts between three convex pieces, and strikes 0.1 mm into them. It is an expected
+#: failure, not strict, named with its checks; every other panel must pass every machine check.
 ROLLER = {"tracking_error", "contact_error", "compaction_force", "segment_contact", "segment_force_ratio"}
+ROLLER_FAILS = {"cone_r200_concave"}
 
 
 @pytest.mark.parametrize("panel", FAMILY, ids=lambda p: p.name)
 def test_the_panel_is_laid_or_the_machine_says_why(panel, tmp_path):
     row = family.run(panel, tmp_path / panel.name)
-    if set(row.failed) & ROLLER:
+    if set(row.failed) & ROLLER and panel.name in ROLLER_FAILS:
         pytest.xfail(f"{panel.name}: the pressing roller fails {sorted(set(row.failed) & ROLLER)}")
+    assert not set(row.failed) & ROLLER, row
     # The tow drops leave no steering or roller conformity violation, whatever the panel.
     assert row.steering_violations == 0, row
     assert "roller_conformity" not in row.failed, row
