@@ -377,8 +377,8 @@ def _overlap(
     edge below the neighbour's surface by more than a pressed segment's depth, so the segment meets only
     the pieces' tops.
 
-    A piece's cut faces are its hull's faces that lie inside the solid (their triangles' centroids deeper
-    than `_EPS`). The growth is the solid's part within the growth's depth beyond them (`_grown`). Where
+    A piece's cut faces are its hull's planes that lie inside the solid or stand across its surface
+    (`_cut_faces`). The growth is the solid's part within the growth's depth beyond them (`_grown`). Where
     the neighbour across a cut is thinner than the depth, the growth reaches round it to the surface
     beyond, and the grown hull can bridge over the part (0.36 mm above a concave twist, under a 2.4 mm
     thin neighbour): so the grown piece's standing above the mesh is measured as `_refine` measures it,
@@ -426,9 +426,8 @@ def _cut_faces(mesh: trimesh.Trimesh, piece: np.ndarray) -> tuple[np.ndarray, np
     hull = ConvexHull(piece)
     planes, index = np.unique(np.round(hull.equations, 12), axis=0, return_inverse=True)
     centroids = hull.points[hull.simplices].mean(axis=1)
-    depth, face, _ = igl.signed_distance(centroids, np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64))[
-        :3
-    ]
+    v, f = np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
+    depth, face = igl.signed_distance(centroids, v, f)[:2]
     across = np.einsum("ij,ij->i", hull.equations[:, :3], mesh.face_normals[face]) < np.cos(np.radians(_WALL_DEG))
     flagged = (depth < -_EPS) | across
     return planes, np.bincount(index.ravel(), weights=flagged, minlength=len(planes)) > 0
