@@ -306,16 +306,14 @@ def _refine(
     Returns:
         Per piece, its hull's vertices and triangles.
     """
-    samples = np.concatenate([mesh.vertices, mesh.triangles_center])
-    normals = np.concatenate([mesh.vertex_normals, mesh.face_normals])
+    samples, normals = _samples(mesh)
     done: list[np.ndarray] = []
     todo = list(pieces)
     while todo:
         piece = todo.pop(0)
         planes = _planes(piece)
         # Only the samples in the piece's box can be inside it, or inside its halves.
-        lo, hi = piece.min(axis=0) - 1e-6, piece.max(axis=0) + 1e-6
-        box = np.all((samples >= lo) & (samples <= hi), axis=1)
+        box = _in_box(samples, piece, 0.0)
         local, local_n = _with_under(mesh, piece, samples[box], normals[box])
         depth = _standing(local, local_n, planes)
         if len(local) == 0 or depth.max() <= settings.tolerance or len(done) + len(todo) + 2 > settings.max_pieces:
@@ -343,6 +341,21 @@ def _refine(
             continue
         todo.extend(best[1])
     return _hulls(done)
+
+
+def _samples(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
+    """Where a piece's standing above the mesh is measured (`_refine`, `_overlap`): the mesh's vertices and
+    face centroids, (S, 3) [m], with their outward normals (S, 3)."""
+    return (
+        np.concatenate([mesh.vertices, mesh.triangles_center]),
+        np.concatenate([mesh.vertex_normals, mesh.face_normals]),
+    )
+
+
+def _in_box(points: np.ndarray, piece: np.ndarray, pad: float) -> np.ndarray:
+    """(N,) bool: the points in the piece's bounding box grown by ``pad`` (and 1 µm) [m]."""
+    lo, hi = piece.min(axis=0) - pad - 1e-6, piece.max(axis=0) + pad + 1e-6
+    return np.all((points >= lo) & (points <= hi), axis=1)
 
 
 def _with_under(
@@ -388,16 +401,14 @@ def _overlap(
     """
     if settings.overlap <= 0 or len(vertices) < 2:
         return _hulls(list(vertices))
-    samples = np.concatenate([mesh.vertices, mesh.triangles_center])
-    normals = np.concatenate([mesh.vertex_normals, mesh.face_normals])
+    samples, normals = _samples(mesh)
     out = []
     for piece in vertices:
         planes, cut = _cut_faces(mesh, piece)
         if not cut.any():
             out.append(piece)
             continue
-        lo, hi = piece.min(axis=0) - settings.overlap - 1e-6, piece.max(axis=0) + settings.overlap + 1e-6
-        box = np.all((samples >= lo) & (samples <= hi), axis=1)
+        box = _in_box(samples, piece, settings.overlap)
         local, local_n = samples[box], normals[box]
         limit = max(
             settings.tolerance, float(_standing(*_with_under(mesh, piece, local, local_n), _planes(piece)).max())
