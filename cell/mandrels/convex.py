@@ -31,8 +31,9 @@ from typing import Any
 import coacd
 import igl
 import numpy as np
+import scipy.sparse
 import trimesh
-from scipy.spatial import ConvexHull, HalfspaceIntersection
+from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from cell import resources
 from cell.math import as_batch
@@ -40,7 +41,7 @@ from cell.math import as_batch
 #: Environment variable that overrides the cache folder.
 CACHE_ENV = "CELL_CACHE_DIR"
 #: Version of an entry's layout and of the refinement that made it; a change makes every old entry a miss.
-FORMAT = 7
+FORMAT = 8
 
 
 @dataclass(frozen=True)
@@ -64,6 +65,10 @@ class Settings:
             a few times the contact's depth, well under a roller segment.
         bury: ...buried this far below the surface there [m]: more than a pressed segment's depth in the
             pieces (about 3 µm at 8 N) plus CoACD's rounding of the surface (up to 6 µm below it).
+        flat: Last, a vertex of a piece's hull (or of a convex mesh's own) that stands less than this
+            above the hull of its other vertices is dropped, again and again (`_pruned`) [m]: the hull
+            shrinks by about this much, and no two of its faces are left nearly coplanar, which MuJoCo's
+            collision needs.
     """
 
     threshold: float = 0.02
@@ -76,6 +81,7 @@ class Settings:
     max_pieces: int = 1024
     overlap: float = 2e-3
     bury: float = 2e-5
+    flat: float = 1e-6
 
 
 #: The settings mesh mandrels collide with.
@@ -400,7 +406,7 @@ def _overlap(
     The grown piece stays inside the solid's hull and holds the piece, so the union still holds the solid.
     """
     if settings.overlap <= 0 or len(vertices) < 2:
-        return _hulls(list(vertices))
+        return _hulls([_pruned(p, settings.flat) for p in vertices])
     samples, normals = _samples(mesh)
     out = []
     for piece in vertices:
@@ -420,7 +426,79 @@ def _overlap(
                 kept = grown
                 break
         out.append(kept)
-    return _hulls(out)
+    return _hulls([_pruned(p, settings.flat) for p in out])
+
+
+def _pruned(points: np.ndarray, flat: float) -> np.ndarray:
+    """The vertices of the points' hull less every vertex that stands less than ``flat`` above the hull of
+    the others [m], dropped lowest first until none does, so no two faces of the hull are nearly coplanar.
+
+    A cut through a curved part leaves its hull with vertices nanometres off the planes of their
+    neighbours, and so does a flat face of a part stored in single precision. MuJoCo builds each mesh's
+    hull graph with qhull from the vertices in double precision and climbs it over the vertices in single
+    precision to find the support point of the convex collision (`mjc_hillclimbSupport`); on such a hull
+    the climb stops at a vertex that is no extreme point in a direction square to a nearly flat edge, and
+    its distance is wrong: on the 200 mm concave cone a roller segment 95 µm from a piece was found 116 µm
+    away, past its detection gap, and the segment fell into the part. Where no vertex stands lower than
+    ``flat`` over the others' hull, every climb ends at the extreme point (tested on the shipped entries).
+
+    A vertex's height over the others' hull depends only on its neighbours on the hull (removed, it leaves
+    a hole that the hull of the rest closes over them), so each round drops, lowest first, low vertices
+    no two of which are within two edges of each other (each drop is then exact, as if alone), and
+    measures again only the vertices near a drop."""
+    hull = ConvexHull(points)
+    p = hull.points[hull.vertices]
+    height = np.zeros(len(p))
+    stale = np.ones(len(p), dtype=bool)
+    while len(p) > 4:
+        hull = ConvexHull(p)
+        if len(hull.vertices) < len(p):  # qhull puts some on the others' hull (within its rounding): drop them
+            p, height, stale = (
+                p[np.sort(hull.vertices)],
+                np.zeros(len(hull.vertices)),
+                np.ones(len(hull.vertices), bool),
+            )
+            continue
+        ring = _rings(hull.simplices, len(p))
+        for i in np.flatnonzero(stale):
+            height[i] = _height(p, int(i), ring[i])
+        blocked = np.zeros(len(p), dtype=bool)
+        drop: list[int] = []
+        for i in np.argsort(height, kind="stable"):
+            if height[i] >= flat or len(p) - len(drop) <= 4:
+                break
+            if not blocked[i]:
+                drop.append(int(i))
+                blocked[ring[i]] = True
+        if not drop:
+            break
+        keep = np.ones(len(p), dtype=bool)
+        keep[drop] = False
+        p, height, stale = p[keep], height[keep], blocked[keep]
+    return p
+
+
+def _rings(simplices: np.ndarray, n: int) -> list[np.ndarray]:
+    """Per vertex of a hull (its ``simplices`` over ``n`` vertices), itself and the vertices within two
+    edges of it, sorted."""
+    edges = np.unique(np.sort(simplices[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)
+    both = np.vstack([edges, edges[:, ::-1]])
+    adjacency = scipy.sparse.csr_matrix((np.ones(len(both)), (both[:, 0], both[:, 1])), shape=(n, n))
+    near = (adjacency + adjacency @ adjacency + scipy.sparse.identity(n)).tocsr()
+    return [near.indices[near.indptr[i] : near.indptr[i + 1]] for i in range(n)]
+
+
+def _height(points: np.ndarray, i: int, ring: np.ndarray | None = None) -> float:
+    """How far point ``i`` stands above the hull of the other points [m] (negative inside it): above the
+    hull of its ``ring`` (`_rings`; without it, all the others), which closes over its neighbours."""
+    others = np.delete(points, i, axis=0) if ring is None else points[ring[ring != i]]
+    try:
+        planes = ConvexHull(others).equations
+    except QhullError:  # the ring is flat: measure over all the others
+        if ring is None:
+            raise
+        return _height(points, i)
+    return float(np.max(planes[:, :3] @ points[i] + planes[:, 3]))
 
 
 def _cut_faces(mesh: trimesh.Trimesh, piece: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -526,9 +604,8 @@ def decompose(
         return ConvexPieces(hit[0], hit[1], key, True, time.perf_counter() - start)
     vertices: tuple[np.ndarray, ...]
     faces: tuple[np.ndarray, ...]
-    if trimesh.convex.is_convex(mesh):  # its own hull: nothing to cut
-        hull = mesh.convex_hull
-        vertices, faces = (np.asarray(hull.vertices, float),), (np.asarray(hull.faces, np.int64),)
+    if trimesh.convex.is_convex(mesh):  # its own hull: nothing to cut, only the flat vertices to drop
+        vertices, faces = _hulls([_pruned(np.asarray(mesh.convex_hull.vertices, float), settings.flat)])
     else:
         vertices, faces = _overlap(mesh, _refine(mesh, _coacd(mesh, settings), settings)[0], settings)
     _write(path, key, vertices, faces)

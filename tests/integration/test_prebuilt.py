@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import igl
+import mujoco
 import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
@@ -13,6 +14,7 @@ from scipy.spatial import ConvexHull
 from cell import resources
 from cell.mandrels import convex
 from cell.study import family
+from tests.unit.mandrels.test_convex import climb_misses
 
 
 @pytest.mark.slow
@@ -74,3 +76,27 @@ def test_no_cut_face_of_a_shipped_piece_meets_the_layup_surface(tmp_path: Path) 
         assert len(exposed) <= EXPOSED.get(name, 0), (
             f"{name}: cut faces meet the layup surface (piece, corner [mm]): {exposed[:5]}"
         )
+
+
+@pytest.mark.slow
+def test_mujocos_support_search_finds_the_extreme_point_of_every_shipped_piece(tmp_path: Path) -> None:
+    # Where a piece's hull keeps vertices nanometres off its neighbours' planes, MuJoCo's climb stopped
+    # up to 60 mm short of the extreme point, and a roller segment read 116 µm from a piece 95 µm away
+    # (the 200 mm concave cone); `convex._pruned` leaves no vertex that flat. A convex mesh, its own hull,
+    # is not pruned: its hull is checked the same.
+    rng = np.random.default_rng(0)
+    for name, mandrel in family.bundled_meshes(tmp_path):
+        pieces = convex.decompose(mandrel.trimesh, mandrel.collision)
+        spec = mujoco.MjSpec()
+        for i, (v, f) in enumerate(zip(pieces.vertices, pieces.faces, strict=True)):
+            spec.add_mesh(
+                name=f"piece{i}",
+                uservert=v.ravel().tolist(),
+                userface=f.ravel().tolist(),
+                inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_CONVEX,
+            )
+            spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"piece{i}")
+        model = spec.compile()
+        misses = [climb_misses(model, i, rng) for i in range(model.nmesh)]
+        worst = int(np.argmax(misses))
+        assert misses[worst] < 1e-7, f"{name}: piece {worst}: MuJoCo's climb stops {1e3 * misses[worst]:.3f} mm short"

@@ -11,6 +11,9 @@ import mujoco
 import numpy as np
 import pytest
 import trimesh
+from scipy.optimize import minimize
+from scipy.spatial import ConvexHull
+from scipy.spatial.transform import Rotation
 
 from cell.mandrels import MeshMandrel, convex
 from cell.mandrels.family import Panel
@@ -367,3 +370,160 @@ def test_a_growth_that_would_bridge_a_valley_is_cut_back(slope) -> None:
         whole = convex._grown(mesh, pieces[0], planes, cut, settings.overlap, settings.bury)
         bridged = convex.ConvexPieces(*convex._hulls([whole, *pieces[1:]]), "", False, 0.0)
         assert convex.deviation(bridged, top, normal).max() > 10 * settings.tolerance
+
+
+#: Piece 5 of the 200 mm concave cone's decomposition before `_pruned` (FORMAT 7), in the mandrel body's
+#: frame, that body's pose, and a roller segment (cylinder) resting beside it, as in a run.
+CONE_PIECE = Path(__file__).parent / "data" / "cone_r200_concave_piece5.npz"
+
+
+def _cylinder_to_piece(vertices: np.ndarray, case, seg_pos: np.ndarray, seg_quat: np.ndarray) -> tuple[float, float]:
+    """MuJoCo's distance from the cylinder to the piece's hull, and the true one [m], from the hull's
+    vertices searched whole (not MuJoCo's graph)."""
+    hull = ConvexHull(vertices)
+    spec = mujoco.MjSpec()
+    spec.option.ccd_tolerance, spec.option.ccd_iterations = 1e-9, 1000  # as the cell's (models/cell.xml)
+    spec.add_mesh(
+        name="piece",
+        uservert=vertices.ravel().tolist(),
+        userface=convex._faces(hull).ravel().tolist(),
+        inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_CONVEX,
+    )
+    body = spec.worldbody.add_body(pos=case["body_pos"], quat=case["body_quat"])
+    body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname="piece")
+    radius, half = float(case["radius"]), float(case["half_length"])
+    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[radius, half, 0], pos=seg_pos, quat=seg_quat)
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    found = mujoco.mj_geomDistance(model, data, 1, 0, 1e-3, None)
+    # By duality, the distance between two separate convex solids is the widest gap between them along
+    # any direction u: min over the hull's vertices of u·y less the cylinder's support c·u + r|u⊥| + h|u·a|.
+    world = Rotation.from_quat(case["body_quat"], scalar_first=True).apply(vertices) + case["body_pos"]
+    axis = Rotation.from_quat(seg_quat, scalar_first=True).apply([0.0, 0.0, 1.0])
+    start = world.mean(axis=0) - seg_pos
+    start /= np.linalg.norm(start)
+    e1 = np.cross(start, axis)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(start, e1)
+
+    def gap(v: np.ndarray) -> float:
+        u = start + v[0] * e1 + v[1] * e2
+        u /= np.linalg.norm(u)
+        along = u @ axis
+        reach = seg_pos @ u + radius * np.sqrt(max(0.0, 1.0 - along**2)) + half * abs(along)
+        return float(np.min(world @ u) - reach)
+
+    best = minimize(
+        lambda v: -1e3 * gap(v),
+        np.zeros(2),
+        method="Nelder-Mead",
+        options={"xatol": 1e-13, "fatol": 1e-13, "maxiter": 5000},
+    )
+    return found, gap(best.x)
+
+
+def test_mujoco_finds_the_true_distance_to_a_pruned_piece() -> None:
+    # MuJoCo climbs each mesh's hull graph (built by qhull in double precision) over its single-precision
+    # vertices for the support point of its convex collision. On this piece, whose cut face leaves vertices
+    # nanometres off their neighbours' planes, the climb stopped short and put a roller segment resting 95 µm
+    # from it 116 µm away, past its detection gap: it fell into the part. Pruned, every distance is true.
+    case = np.load(CONE_PIECE)
+    original = np.asarray(case["vertices"], float)
+    pruned = convex._pruned(original, convex.DEFAULT.flat)
+    assert 4 <= len(pruned) < len(original)
+    rng = np.random.default_rng(0)
+    axis = Rotation.from_quat(case["seg_quat"], scalar_first=True).apply([0.0, 0.0, 1.0])
+    for trial in range(12):
+        # The resting pose and poses about it: along the axis, off the part, turned about the axis.
+        pos = case["seg_pos"] + (0.0 if trial == 0 else 1) * (rng.uniform(-1e-3, 1e-3) * axis + rng.normal(0, 2e-5, 3))
+        turn = Rotation.from_rotvec(axis * (0.0 if trial == 0 else rng.uniform(-0.01, 0.01)))
+        quat = (turn * Rotation.from_quat(case["seg_quat"], scalar_first=True)).as_quat(scalar_first=True)
+        found, true = _cylinder_to_piece(pruned, case, pos, quat)
+        assert found == pytest.approx(true, abs=5e-7), trial  # 0.1 µm: MuJoCo's single-precision vertices
+        # Pruning moved the piece's surface by about `flat`, no more.
+        _, before = _cylinder_to_piece(original, case, pos, quat)
+        assert 0.0 <= true - before < 2 * convex.DEFAULT.flat
+
+
+def test_pruning_drops_the_vertices_that_stand_flat_and_keeps_the_corners() -> None:
+    cube = np.array([[x, y, z] for x in (0.0, 0.01) for y in (0.0, 0.01) for z in (0.0, 0.01)])
+    # A vertex a nanometre above the top's middle, one 0.3 µm out of an edge's middle, one 5 µm above a face.
+    flat = np.array([[0.005, 0.005, 0.01 + 1e-9], [0.005, -3e-7, 0.0], [0.005, 0.005, -5e-6]])
+    pruned = convex._pruned(np.vstack([cube, flat]), 1e-6)
+    kept = {tuple(np.round(p, 12)) for p in pruned}
+    assert kept == {tuple(np.round(p, 12)) for p in np.vstack([cube, flat[2:]])}
+    # What is left stands at least `flat` above the hull of the rest, vertex by vertex.
+    assert min(convex._height(pruned, i) for i in range(len(pruned))) >= 1e-6
+
+
+def test_pruning_a_curved_cut_moves_the_hull_by_about_flat() -> None:
+    # A cut face across a curved part: an arc of points 0.1 mm apart on a 20 mm radius (each stands about
+    # 0.25 µm over the chord of its neighbours), a nanometre-noisy row beside it, and a base.
+    t = np.linspace(-0.2, 0.2, 81)
+    arc = np.c_[0.02 * np.sin(t), np.zeros_like(t), 0.02 * np.cos(t) - 0.02]
+    noisy = arc + [0.0, 0.005, 0.0] + np.random.default_rng(1).normal(0.0, 1e-9, arc.shape)
+    base = np.array([[x, y, -0.01] for x in (-0.005, 0.005) for y in (0.0, 0.005)])
+    points = np.vstack([arc, noisy, base])
+    pruned = convex._pruned(points, 1e-6)
+    assert len(pruned) < len(points) / 2
+    assert min(convex._height(pruned, i) for i in range(len(pruned))) >= 1e-6
+    # Every point dropped lies within a few `flat` of what is kept: the hull shrank by that, no more.
+    planes = ConvexHull(pruned).equations
+    assert np.max(points @ planes[:, :3].T + planes[:, 3]) < 3e-6
+
+
+def climb_misses(model: mujoco.MjModel, mesh: int, rng: np.random.Generator) -> float:
+    """How far short of a mesh's extreme point MuJoCo's support search can stop [m], worst over random
+    directions and directions square to each of its hull's edges (GJK asks along the faces of the Minkowski
+    difference, which are square to an edge of either solid).
+
+    MuJoCo climbs the mesh's hull graph (`mesh_graph`: per vertex its neighbours, by qhull) from vertex to
+    higher neighbour (`mjc_hillclimbSupport`); it stops at a vertex none of whose neighbours is higher. On
+    a true hull graph every such vertex is an extreme point."""
+    graph = model.mesh_graph[model.mesh_graphadr[mesh] :]
+    n = int(graph[0])
+    edge_adr, global_id, edges = graph[2 : 2 + n], graph[2 + n : 2 + 2 * n], graph[2 + 2 * n :]
+    adr = model.mesh_vertadr[mesh]
+    points = model.mesh_vert[adr : adr + model.mesh_vertnum[mesh]][global_id].astype(float)
+    neighbours = [edges[edge_adr[i] : edge_adr[i] + np.argmax(edges[edge_adr[i] :] < 0)] for i in range(n)]
+    table = np.full((n, max(len(x) for x in neighbours)), -1)
+    for i, x in enumerate(neighbours):
+        table[i, : len(x)] = x
+    ends = np.array([(i, j) for i, x in enumerate(neighbours) for j in x if j > i])
+    along = np.repeat(points[ends[:, 1]] - points[ends[:, 0]], 4, axis=0)
+    directions = np.vstack([rng.normal(size=(1024, 3)), np.cross(along, rng.normal(size=along.shape))])
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    worst = 0.0
+    for chunk in np.array_split(directions, max(1, len(directions) * table.size // 2_000_000)):
+        height = chunk @ points.T
+        higher = np.where(table >= 0, height[:, np.maximum(table, 0)], -np.inf).max(axis=2)
+        stuck = height >= higher
+        worst = max(worst, float(np.where(stuck, height.max(axis=1, keepdims=True) - height, 0.0).max()))
+    return worst
+
+
+def test_a_flat_faced_part_in_single_precision_collides_as_its_corners(tmp_path) -> None:
+    # A box with subdivided faces, turned and stored in single precision (as an STL is): its faces'
+    # vertices stand nanometres off their planes and its hull keeps them; MuJoCo's climb over that hull
+    # stops up to 0.3 m short of the extreme point. Decomposed (its own hull, pruned), it is its corners.
+    size = np.array([0.3, 0.2, 0.02])
+    turn = Rotation.from_rotvec([0.3, -0.5, 0.9])
+    box = trimesh.creation.box(size)
+    for _ in range(4):
+        box = box.subdivide()
+    mesh = trimesh.Trimesh(turn.apply(box.vertices).astype(np.float32).astype(float), box.faces)
+    pieces = convex.decompose(mesh, cache=tmp_path)
+    assert len(mesh.convex_hull.vertices) > 8 and len(pieces) == 1 and len(pieces.vertices[0]) == 8
+    corners = turn.apply(trimesh.creation.box(size).vertices)
+    assert np.abs(pieces.vertices[0][:, None] - corners[None]).max(axis=2).min(axis=1).max() < 1e-7
+    # MuJoCo's climb over the unpruned hull stops 0.3 m short (MuJoCo 4.2); over the piece it never does.
+    spec = mujoco.MjSpec()
+    spec.add_mesh(
+        name="piece",
+        uservert=pieces.vertices[0].ravel().tolist(),
+        userface=pieces.faces[0].ravel().tolist(),
+        inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_CONVEX,
+    )
+    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname="piece")
+    assert climb_misses(spec.compile(), 0, np.random.default_rng(0)) < 1e-9
