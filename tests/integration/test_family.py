@@ -34,19 +34,16 @@ def hard(panel: Panel) -> bool:
     return float(np.max(np.abs(k1 * k2))) * panel.span / 2 > 1 / STEERING_LIMIT
 
 
-#: The machine checks the pressing roller adds (issue 15). One concave panel still fails some of them
-#: (README "Any part"): on cone_r200_concave a segment loses the part for a control step where courses
-#: run along the cuts between three convex pieces, and strikes 0.1 mm into them. It is an expected
-#: failure, not strict, named with its checks; every other panel must pass every machine check.
+#: The machine checks the pressing roller adds (issue 15): every panel must pass them all. (On
+#: cone_r200_concave a segment used to lose the part for a control step where courses run along the cuts
+#: between convex pieces, and strike 0.1 mm into them: MuJoCo's support search stopped short on pieces
+#: with nearly coplanar faces, which `convex._pruned` now leaves none of.)
 ROLLER = {"tracking_error", "contact_error", "compaction_force", "segment_contact", "segment_force_ratio"}
-ROLLER_FAILS = {"cone_r200_concave"}
 
 
 @pytest.mark.parametrize("panel", FAMILY, ids=lambda p: p.name)
 def test_the_panel_is_laid_or_the_machine_says_why(panel, tmp_path):
     row = family.run(panel, tmp_path / panel.name)
-    if set(row.failed) & ROLLER and panel.name in ROLLER_FAILS:
-        pytest.xfail(f"{panel.name}: the pressing roller fails {sorted(set(row.failed) & ROLLER)}")
     assert not set(row.failed) & ROLLER, row
     # The tow drops leave no steering or roller conformity violation, whatever the panel.
     assert row.steering_violations == 0, row
