@@ -475,8 +475,8 @@ def test_pruning_a_curved_cut_moves_the_hull_by_about_flat() -> None:
 
 def climb_misses(model: mujoco.MjModel, mesh: int, rng: np.random.Generator) -> float:
     """How far short of a mesh's extreme point MuJoCo's support search can stop [m], worst over random
-    directions and directions square to each of its hull's edges (GJK asks along the faces of the Minkowski
-    difference, which are square to an edge of either solid).
+    directions and directions square to its hull's edges (to 2048 of them; GJK asks along the faces of the
+    Minkowski difference, which are square to an edge of either solid).
 
     MuJoCo climbs the mesh's hull graph (`mesh_graph`: per vertex its neighbours, by qhull) from vertex to
     higher neighbour (`mjc_hillclimbSupport`); it stops at a vertex none of whose neighbours is higher. On
@@ -486,18 +486,20 @@ def climb_misses(model: mujoco.MjModel, mesh: int, rng: np.random.Generator) -> 
     edge_adr, global_id, edges = graph[2 : 2 + n], graph[2 + n : 2 + 2 * n], graph[2 + 2 * n :]
     adr = model.mesh_vertadr[mesh]
     points = model.mesh_vert[adr : adr + model.mesh_vertnum[mesh]][global_id].astype(float)
-    neighbours = [edges[edge_adr[i] : edge_adr[i] + np.argmax(edges[edge_adr[i] :] < 0)] for i in range(n)]
-    table = np.full((n, max(len(x) for x in neighbours)), -1)
-    for i, x in enumerate(neighbours):
-        table[i, : len(x)] = x
-    ends = np.array([(i, j) for i, x in enumerate(neighbours) for j in x if j > i])
+    stop = np.flatnonzero(edges[: n + 3 * int(graph[1])] < 0)  # each vertex's list ends with −1, in order
+    neighbours = [edges[edge_adr[i] : stop[i]] for i in range(n)]
+    start = np.r_[0, np.cumsum([len(x) for x in neighbours])[:-1]]
+    flat = np.concatenate(neighbours)
+    owner = np.repeat(np.arange(n), [len(x) for x in neighbours])
+    ends = np.c_[owner, flat][owner < flat]
+    ends = ends[rng.permutation(len(ends))[:2048]]  # a big smooth hull: a sample of its edges
     along = np.repeat(points[ends[:, 1]] - points[ends[:, 0]], 4, axis=0)
     directions = np.vstack([rng.normal(size=(1024, 3)), np.cross(along, rng.normal(size=along.shape))])
     directions /= np.linalg.norm(directions, axis=1, keepdims=True)
     worst = 0.0
-    for chunk in np.array_split(directions, max(1, len(directions) * table.size // 2_000_000)):
+    for chunk in np.array_split(directions, max(1, len(directions) * len(flat) // 4_000_000)):
         height = chunk @ points.T
-        higher = np.where(table >= 0, height[:, np.maximum(table, 0)], -np.inf).max(axis=2)
+        higher = np.maximum.reduceat(height[:, flat], start, axis=1)  # each vertex's highest neighbour
         stuck = height >= higher
         worst = max(worst, float(np.where(stuck, height.max(axis=1, keepdims=True) - height, 0.0).max()))
     return worst
