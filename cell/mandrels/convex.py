@@ -446,13 +446,12 @@ def _pruned(points: np.ndarray, flat: float) -> np.ndarray:
     a hole that the hull of the rest closes over them), so each round drops, lowest first, low vertices
     no two of which are within two edges of each other (each drop is then exact, as if alone), and
     measures again only the vertices near a drop."""
-    hull = ConvexHull(points)
-    p = hull.points[hull.vertices]
+    p = np.asarray(points, float)
     height = np.zeros(len(p))
     stale = np.ones(len(p), dtype=bool)
     while len(p) > 4:
         hull = ConvexHull(p)
-        if len(hull.vertices) < len(p):  # qhull puts some on the others' hull (within its rounding): drop them
+        if len(hull.vertices) < len(p):  # points inside or on the others' hull (within qhull's rounding)
             p, height, stale = (
                 p[np.sort(hull.vertices)],
                 np.zeros(len(hull.vertices)),
